@@ -1,0 +1,1 @@
+"""Camera model, camera files and calibration."""

@@ -1,0 +1,98 @@
+"""The ``occpos`` command line (typer).
+
+Each pipeline stage lives in its own module under :mod:`occpos.commands`, which imports only typer at import
+time and its heavy dependencies (OpenCV, onnxruntime, SciPy) inside the command body, so ``--help`` is instant.
+Errors a user can act on print one line ``occpos: error: ...`` and exit with the code documented in
+:mod:`occpos.errors`; ``OCCPOS_DEBUG=1`` adds the traceback.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+
+import typer
+
+from occpos import __version__
+
+app = typer.Typer(
+    name="occpos",
+    help="Floor positions (metres) of people, even partly hidden, from calibrated RGB cameras.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"occpos {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                 help="Print the version and exit."),
+) -> None:
+    """occpos: where workers stand on the floor, in metres, from calibrated cameras.
+
+    Exit codes: 0 ok, 1 internal error, 2 usage, 3 bad input, 4 source/broker unavailable,
+    5 computation failed (calibration/fit), 130 interrupted (outputs so far are complete).
+    """
+
+
+def _register() -> None:
+    from occpos.commands import calibrate, camera, config, evaluate, fuse, pose, track
+
+    for module in (camera, calibrate, pose, track, evaluate, fuse, config):
+        module.register(app)
+
+
+_register()
+
+
+def _sigterm(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point; returns (and exits with) the documented exit code."""
+    import click
+
+    from occpos.errors import EXIT_INTERNAL, EXIT_INTERRUPTED, OccposError
+
+    signal.signal(signal.SIGTERM, _sigterm)
+    try:
+        rv = app(args=argv, prog_name="occpos", standalone_mode=False)
+        code = rv if isinstance(rv, int) else 0
+    except OccposError as exc:
+        if os.environ.get("OCCPOS_DEBUG"):
+            raise
+        print(f"occpos: error: {exc}", file=sys.stderr)
+        code = exc.exit_code
+    except click.exceptions.Exit as exc:
+        code = exc.exit_code
+    except click.ClickException as exc:
+        exc.show()
+        code = exc.exit_code
+    except (KeyboardInterrupt, click.exceptions.Abort):
+        print("occpos: interrupted; outputs written so far are complete", file=sys.stderr)
+        code = EXIT_INTERRUPTED
+    except BrokenPipeError:
+        code = 0
+    except Exception as exc:  # a bug: one line, the traceback on request
+        if os.environ.get("OCCPOS_DEBUG"):
+            raise
+        print(f"occpos: internal error: {type(exc).__name__}: {exc} (OCCPOS_DEBUG=1 shows the traceback)",
+              file=sys.stderr)
+        code = EXIT_INTERNAL
+    if argv is None:
+        sys.exit(code)
+    return code
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

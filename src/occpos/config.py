@@ -1,0 +1,198 @@
+"""The one configuration schema of occpos: every tunable parameter, its default, unit and meaning.
+
+A config file is YAML with the same nesting as :class:`Config`; any key it omits keeps its default and any key
+the schema does not know is an error naming the file and the dotted key. ``occpos config show`` prints the
+effective configuration with a comment per parameter.
+
+Sections: ``pose`` (2D pose stage), ``estimate`` (per-person floor position), ``height`` (person height
+filter), ``track`` (Kalman tracker), ``fuse`` (multi-camera), ``mqtt`` (transport), ``output``.
+
+To add a parameter: add a field to its section with ``p(default, unit, help)``; nothing else is needed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field, fields, is_dataclass
+from pathlib import Path
+from typing import Any
+
+from occpos.errors import InputError
+
+
+def p(default: Any, unit: str, help: str) -> Any:  # noqa: A002 - 'help' reads best here
+    """A config field with its unit ('-' for none) and a one-line help text."""
+    if isinstance(default, (list, dict)):
+        return field(default_factory=lambda d=default: type(d)(d), metadata={"unit": unit, "help": help})
+    return field(default=default, metadata={"unit": unit, "help": help})
+
+
+@dataclass
+class PoseConfig:
+    model: str = p("", "path", "ONNX pose model; empty = the bundled yolo11n-pose (AGPL-3.0)")
+    imgsz: list = p([1280, 960], "px", "network input [width, height]; multiples of the model stride")
+    conf: float = p(0.25, "-", "minimum person score kept")
+    iou: float = p(0.6, "-", "IoU threshold of non-maximum suppression between person boxes")
+    keypoint_conf: float = p(0.0, "-", "keypoints below this confidence are written with confidence 0")
+    roi: list = p([], "px", "region of interest [x0, y0, x1, y1] in original pixels; empty = whole frame")
+    intra_op_threads: int = p(2, "-", "onnxruntime intra-op threads (cores used by one inference)")
+    inter_op_threads: int = p(1, "-", "onnxruntime inter-op threads")
+    queue_size: int = p(8, "frames", "bounded frame queue between the capture thread and the pipeline")
+
+
+@dataclass
+class EstimateConfig:
+    method: str = p("wmean", "-", "'wmean' (thesis eq. 4.8, bias-corrected weighted mean) or 'lsq' "
+                    "(least squares on the weighted reprojection error)")
+    min_keypoint_conf: float = p(0.3, "-", "keypoints below this confidence are not used for position")
+    conf_floor: float = p(0.05, "-", "confidence used in weights is max(c, conf_floor)")
+    pixel_sigma: float = p(2.0, "px", "keypoint pixel noise at 100 px person height, scales with height")
+    outlier_threshold: float = p(0.35, "m", "keypoint floor points farther than this from the robust "
+                                 "consensus are rejected")
+    min_keypoints: int = p(1, "-", "fewest usable keypoints for an estimate")
+    estimate_elevation: bool = p(False, "-", "solve for the feet's height above the floor when fully visible")
+
+
+@dataclass
+class HeightConfig:
+    default: float = p(1.75, "m", "population default person height used until one is measured")
+    default_sigma: float = p(0.08, "m", "standard deviation of the default height")
+    window: int = p(15, "frames", "k: length of the sliding list of height measurements (thesis eq. 4.5)")
+    max_std: float = p(0.03, "m", "the list's mean is accepted when its standard deviation is below this")
+    min_height: float = p(1.2, "m", "measurements below this are rejected (crouching, bending)")
+    max_height: float = p(2.2, "m", "measurements above this are rejected")
+
+
+@dataclass
+class TrackConfig:
+    process_noise: float = p(1.5, "m/s^2", "white-acceleration noise of the constant-velocity model")
+    gate_mahalanobis: float = p(3.5, "-", "association gate on the Mahalanobis distance (chi, 2 dof)")
+    gate_metres: float = p(1.0, "m", "hard gate on the Euclidean distance to the prediction")
+    image_cost_weight: float = p(0.2, "-", "weight of the image-space keypoint cost in association")
+    low_score: float = p(0.1, "-", "detections between low_score and pose.conf enter the second pass")
+    birth_hits: int = p(3, "frames", "hits needed before a track is confirmed")
+    max_coast: float = p(2.0, "s", "a lost track is predicted (coasts) this long, then deleted")
+    standing_speed: float = p(0.15, "m/s", "below this speed a track is 'standing'")
+    smooth: bool = p(False, "-", "run the RTS smoother over each track after the run (offline)")
+
+
+@dataclass
+class FuseConfig:
+    window: float = p(0.0, "s", "time window aligning cameras; 0 = half a frame period")
+    cluster_distance: float = p(3.0, "-", "cut height of the clustering (Mahalanobis-like distance)")
+    max_distance: float = p(1.0, "m", "estimates farther apart than this are never merged")
+    joint: bool = p(False, "-", "fuse by joint least squares over all cameras' keypoints")
+
+
+@dataclass
+class MqttConfig:
+    qos: int = p(1, "-", "MQTT quality of service (0, 1, 2)")
+    keepalive: float = p(10.0, "s", "MQTT keepalive")
+    reconnect_min: float = p(0.5, "s", "first reconnect delay; doubles up to reconnect_max")
+    reconnect_max: float = p(10.0, "s", "longest reconnect delay")
+    max_message_bytes: int = p(1_000_000, "bytes", "larger messages are dropped and counted")
+    camera_timeout: float = p(2.0, "s", "a camera silent this long is reported as stale")
+
+
+@dataclass
+class OutputConfig:
+    video: bool = p(False, "-", "write an annotated video (annotated.mp4)")
+    map: bool = p(True, "-", "write a top-down map PNG (map.png)")
+    keypoints: bool = p(False, "-", "also write the keypoints JSONL of the pose stage")
+
+
+@dataclass
+class Config:
+    pose: PoseConfig = field(default_factory=PoseConfig)
+    estimate: EstimateConfig = field(default_factory=EstimateConfig)
+    height: HeightConfig = field(default_factory=HeightConfig)
+    track: TrackConfig = field(default_factory=TrackConfig)
+    fuse: FuseConfig = field(default_factory=FuseConfig)
+    mqtt: MqttConfig = field(default_factory=MqttConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def _check_type(value: Any, default: Any, where: str) -> Any:
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise InputError(f"{where}: expected true/false, got {value!r}")
+        return value
+    if isinstance(default, (int, float)) and not isinstance(default, bool):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InputError(f"{where}: expected a number, got {value!r}")
+        if isinstance(default, int) and not isinstance(default, bool) and isinstance(value, float):
+            if not value.is_integer():
+                raise InputError(f"{where}: expected a whole number, got {value!r}")
+            return int(value)
+        return type(default)(value) if isinstance(default, float) else value
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise InputError(f"{where}: expected a string, got {value!r}")
+        return value
+    if isinstance(default, list):
+        if not isinstance(value, list):
+            raise InputError(f"{where}: expected a list, got {value!r}")
+        return value
+    return value
+
+
+def _merge(obj: Any, data: dict, source: str, prefix: str = "") -> None:
+    known = {f.name: f for f in fields(obj)}
+    for key, value in data.items():
+        dotted = f"{prefix}{key}"
+        if key not in known:
+            raise InputError(f"{source}: unknown config key '{dotted}' (known: {', '.join(known)})")
+        current = getattr(obj, key)
+        if is_dataclass(current):
+            if not isinstance(value, dict):
+                raise InputError(f"{source}: {dotted}: expected a mapping of parameters")
+            _merge(current, value, source, dotted + ".")
+        else:
+            setattr(obj, key, _check_type(value, current, f"{source}: {dotted}"))
+
+
+def config_from_dict(data: dict | None, source: str = "<config>") -> Config:
+    """Defaults overridden by ``data``; unknown keys and wrong types raise :class:`InputError`."""
+    cfg = Config()
+    if data:
+        if not isinstance(data, dict):
+            raise InputError(f"{source}: expected a mapping of sections at the top level")
+        _merge(cfg, data, source)
+    return cfg
+
+
+def load_config(path: str | Path | None) -> Config:
+    """Read a YAML config file (or return the defaults for ``None``)."""
+    if path is None:
+        return Config()
+    import yaml
+
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read config file ({exc.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = f":{mark.line + 1}" if mark is not None else ""
+        raise InputError(f"{path}{line}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+    return config_from_dict(data, str(path))
+
+
+def format_config(cfg: Config) -> str:
+    """YAML text of ``cfg`` with the unit and help of every parameter as a comment."""
+    import json
+
+    lines = ["# occpos effective configuration (units in brackets)"]
+    for section in fields(cfg):
+        lines.append(f"{section.name}:")
+        sec = getattr(cfg, section.name)
+        for f in fields(sec):
+            value = json.dumps(getattr(sec, f.name))
+            lines.append(f"  {f.name}: {value}  # [{f.metadata['unit']}] {f.metadata['help']}")
+    return "\n".join(lines) + "\n"

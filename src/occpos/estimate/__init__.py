@@ -1,0 +1,1 @@
+"""Per-person floor position from keypoints: body model, height filter, estimators, elevation."""

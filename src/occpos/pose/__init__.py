@@ -1,0 +1,1 @@
+"""2D pose: keypoint schema, keypoint files, ONNX pose models and their decoders."""
