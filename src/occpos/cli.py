@@ -45,9 +45,9 @@ def _root(
 
 
 def _register() -> None:
-    from occpos.commands import calibrate, camera, config, evaluate, fuse, pose, track
+    from occpos.commands import body, calibrate, camera, config, evaluate, fuse, pose, track
 
-    for module in (camera, calibrate, pose, track, evaluate, fuse, config):
+    for module in (camera, calibrate, pose, track, body, evaluate, fuse, config):
         module.register(app)
 
 
