@@ -82,6 +82,12 @@ class FuseConfig:
     cluster_distance: float = p(3.0, "-", "cut height of the clustering (Mahalanobis-like distance)")
     max_distance: float = p(1.0, "m", "estimates farther apart than this are never merged")
     joint: bool = p(False, "-", "fuse by joint least squares over all cameras' keypoints")
+    gate: float = p(3.5, "-", "with 3+ cameras, estimates whose Mahalanobis distance to the cluster's "
+                    "coordinate median exceeds this are left out of the fused mean")
+    fps: float = p(0.0, "Hz", "camera frame rate setting the window; 0 = from the data (median frame spacing)")
+    max_latency: float = p(0.5, "s", "aggregate: a time window waits at most this long (wall clock) for "
+                           "late cameras once another camera has moved past it")
+    joint_height: bool = p(True, "-", "joint: also solve the person height when 2+ cameras see them")
 
 
 @dataclass
