@@ -27,8 +27,9 @@ def shared_data():
 
 def look_at_camera(center, target, K=None, dist=None, size=(1920, 1080), name="synth"):
     """A posed synthetic camera at ``center`` (m) looking at ``target`` (m), world z up."""
-    from occpos.camera.model import Camera
     import cv2
+
+    from occpos.camera.model import Camera
 
     center = np.asarray(center, float)
     fwd = np.asarray(target, float) - center

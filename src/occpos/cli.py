@@ -60,9 +60,7 @@ def _sigterm(signum: int, frame: object) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Console entry point; returns (and exits with) the documented exit code."""
-    import click
-
-    from occpos.errors import EXIT_INTERNAL, EXIT_INTERRUPTED, OccposError
+    from occpos.errors import EXIT_INTERNAL, OccposError
 
     signal.signal(signal.SIGTERM, _sigterm)
     try:
@@ -73,25 +71,46 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"occpos: error: {exc}", file=sys.stderr)
         code = exc.exit_code
-    except click.exceptions.Exit as exc:
-        code = exc.exit_code
-    except click.ClickException as exc:
-        exc.show()
-        code = exc.exit_code
-    except (KeyboardInterrupt, click.exceptions.Abort):
-        print("occpos: interrupted; outputs written so far are complete", file=sys.stderr)
-        code = EXIT_INTERRUPTED
+    except KeyboardInterrupt:
+        code = _interrupted()
     except BrokenPipeError:
         code = 0
-    except Exception as exc:  # a bug: one line, the traceback on request
-        if os.environ.get("OCCPOS_DEBUG"):
-            raise
-        print(f"occpos: internal error: {type(exc).__name__}: {exc} (OCCPOS_DEBUG=1 shows the traceback)",
-              file=sys.stderr)
-        code = EXIT_INTERNAL
+    except Exception as exc:
+        code = _click_exit_code(exc)
+        if code is None:  # a bug: one line, the traceback on request
+            if os.environ.get("OCCPOS_DEBUG"):
+                raise
+            print(f"occpos: internal error: {type(exc).__name__}: {exc} (OCCPOS_DEBUG=1 shows the traceback)",
+                  file=sys.stderr)
+            code = EXIT_INTERNAL
     if argv is None:
         sys.exit(code)
     return code
+
+
+def _interrupted() -> int:
+    from occpos.errors import EXIT_INTERRUPTED
+
+    print("occpos: interrupted; outputs written so far are complete", file=sys.stderr)
+    return EXIT_INTERRUPTED
+
+
+def _click_exit_code(exc: Exception) -> int | None:
+    """Exit code for click/typer control-flow exceptions, None for anything else.
+
+    Typer >= 0.2x vendors click (``typer._click``) while older versions use the click package, so the classes are
+    recognised by name and interface rather than imported: Exit (``exit_code``), Abort (Ctrl-C at a prompt), and
+    ClickException/UsageError (``show()`` + ``exit_code``, 2 for usage errors).
+    """
+    name = type(exc).__name__
+    if isinstance(exc, typer.Exit) or name == "Exit":
+        return int(getattr(exc, "exit_code", 0))
+    if isinstance(exc, typer.Abort) or name == "Abort":
+        return _interrupted()
+    if hasattr(exc, "show") and isinstance(getattr(exc, "exit_code", None), int):
+        exc.show()
+        return exc.exit_code
+    return None
 
 
 if __name__ == "__main__":  # pragma: no cover
