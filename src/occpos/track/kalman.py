@@ -1,0 +1,92 @@
+"""Constant-velocity Kalman filter in floor metres (filterpy), with variable time steps.
+
+State ``x = (x, y, vx, vy)`` in m and m/s; measurement ``z = (x, y)`` in m with ``H = [I 0]``.
+
+Motion model (piecewise white acceleration, Bar-Shalom "Estimation with Applications to Tracking", sec. 6.3.2;
+filterpy's ``Q_discrete_white_noise``): per axis ``F = [[1, dt], [0, 1]]`` and, with ``q`` the acceleration
+standard deviation (``TrackConfig.process_noise``, m/s^2)::
+
+    Q = q^2 [[dt^4/4, dt^3/2],
+             [dt^3/2, dt^2  ]]
+
+The measurement covariance ``R`` is the estimate's own 2x2 covariance (per detection, per frame).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from filterpy.common import Q_discrete_white_noise
+from filterpy.kalman import KalmanFilter
+
+H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])  # z = H x: the filter observes position only
+
+# Initial velocity standard deviation of a new track: a brisk walk is ~1.5 m/s (Bohannon 1997, comfortable gait
+# speed 1.3-1.5 m/s), so 1.5 m/s covers a person entering at walking speed in any direction.
+INIT_SPEED_SIGMA = 1.5  # m/s
+
+
+def transition(dt: float) -> np.ndarray:
+    """(4, 4) state transition of the constant-velocity model over ``dt`` seconds."""
+    F = np.eye(4)
+    F[0, 2] = F[1, 3] = dt  # x' = x + vx dt, y' = y + vy dt
+    return F
+
+
+def process_noise(dt: float, accel_sigma: float) -> np.ndarray:
+    """(4, 4) discrete white-acceleration noise over ``dt`` s for ``accel_sigma`` m/s^2, state (x, y, vx, vy)."""
+    if dt <= 0:
+        return np.zeros((4, 4))
+    # order_by_dim=False lays the blocks out as (x, y, vx, vy) instead of (x, vx, y, vy)
+    return Q_discrete_white_noise(dim=2, dt=dt, var=accel_sigma ** 2, block_size=2, order_by_dim=False)
+
+
+class TrackFilter:
+    """One track's Kalman filter (a thin wrapper around :class:`filterpy.kalman.KalmanFilter`).
+
+    Attributes:
+        kf: the filterpy filter; ``kf.x`` (4, 1), ``kf.P`` (4, 4).
+        time: time (s) the state refers to.
+        accel_sigma: white-acceleration standard deviation (m/s^2).
+    """
+
+    def __init__(self, xy: np.ndarray, cov: np.ndarray, time: float, accel_sigma: float,
+                 speed_sigma: float = INIT_SPEED_SIGMA) -> None:
+        self.kf = KalmanFilter(dim_x=4, dim_z=2)
+        self.kf.x = np.array([[xy[0]], [xy[1]], [0.0], [0.0]], dtype=float)
+        P = np.zeros((4, 4))
+        P[:2, :2] = np.asarray(cov, float)  # position: as uncertain as the first measurement
+        P[2, 2] = P[3, 3] = speed_sigma ** 2  # velocity: unknown, bounded by walking speed
+        self.kf.P = P
+        self.kf.H = H.copy()
+        self.time = float(time)
+        self.accel_sigma = float(accel_sigma)
+
+    @property
+    def x(self) -> np.ndarray:
+        """(4,) state (x, y, vx, vy)."""
+        return self.kf.x[:, 0].copy()
+
+    @property
+    def P(self) -> np.ndarray:
+        """(4, 4) state covariance."""
+        return self.kf.P.copy()
+
+    def predict_to(self, time: float) -> None:
+        """Propagate the state to ``time`` (s); a step of dt <= 0 leaves it unchanged."""
+        dt = float(time) - self.time
+        if dt > 0:
+            # x = F x ; P = F P F^T + Q   (filterpy predict)
+            self.kf.predict(F=transition(dt), Q=process_noise(dt, self.accel_sigma))
+            self.time = float(time)
+
+    def innovation_cov(self, R: np.ndarray) -> np.ndarray:
+        """(2, 2) S = H P H^T + R for a measurement covariance ``R`` (2, 2)."""
+        return self.kf.P[:2, :2] + np.asarray(R, float)
+
+    def update(self, xy: np.ndarray, R: np.ndarray) -> None:
+        """Fold in a position measurement ``xy`` (2,) m with covariance ``R`` (2, 2) m^2.
+
+        filterpy: y = z - H x ; S = H P H^T + R ; K = P H^T S^-1 ; x = x + K y ;
+        P = (I - K H) P (I - K H)^T + K R K^T (Joseph form, stays symmetric positive definite).
+        """
+        self.kf.update(np.asarray(xy, float).reshape(2, 1), R=np.asarray(R, float))

@@ -1,0 +1,136 @@
+"""positions.csv + positions.jsonl: the tracker's rows, written and flushed frame by frame.
+
+CSV columns (contract, in this order; extra columns after)::
+
+    frame,time,track_id,x,y,z,cov_xx,cov_xy,cov_yy,vx,vy,speed,heading,state,height,height_known,n_used,
+    predicted,method
+
+Units: time s; x, y, z, height m; cov m^2; vx, vy, speed m/s; heading rad (atan2(vy, vx), world axes).
+The JSONL file holds the same records, one JSON object per row with the same keys. Every :meth:`write` ends
+with a flush, so an interrupted run leaves only complete lines.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+from typing import IO, Any
+
+from occpos.errors import InputError
+from occpos.track.tracker import TrackOutput
+
+COLUMNS = ("frame", "time", "track_id", "x", "y", "z", "cov_xx", "cov_xy", "cov_yy", "vx", "vy", "speed",
+           "heading", "state", "height", "height_known", "n_used", "predicted", "method")
+_INT = {"frame", "track_id", "n_used"}
+_BOOL = {"height_known", "predicted"}
+_STR = {"state", "method"}
+
+
+def _f(v: float, nd: int) -> float | None:
+    return round(float(v), nd) if math.isfinite(v) else None
+
+
+def row_record(r: TrackOutput, extra_columns: tuple[str, ...] = ()) -> dict[str, Any]:
+    """A row as an ordered dict of the CSV columns (floats rounded: 0.1 mm, 1e-8 m^2, 1 us)."""
+    rec: dict[str, Any] = {
+        "frame": int(r.frame), "time": _f(r.time, 6), "track_id": int(r.track_id),
+        "x": _f(r.x, 4), "y": _f(r.y, 4), "z": _f(r.z, 4),
+        "cov_xx": _f(r.cov[0, 0], 8), "cov_xy": _f(r.cov[0, 1], 8), "cov_yy": _f(r.cov[1, 1], 8),
+        "vx": _f(r.vx, 4), "vy": _f(r.vy, 4), "speed": _f(r.speed, 4), "heading": _f(r.heading, 4),
+        "state": r.state, "height": _f(r.height, 4), "height_known": bool(r.height_known),
+        "n_used": int(r.n_used), "predicted": bool(r.predicted), "method": r.method,
+    }
+    for c in extra_columns:
+        rec[c] = r.extra.get(c, "")
+    return rec
+
+
+class PositionsWriter:
+    """``with PositionsWriter(outdir) as w: w.write(rows)`` -> OUTDIR/<stem>.csv and OUTDIR/<stem>.jsonl.
+
+    ``extra_columns`` are taken from ``TrackOutput.extra`` (empty when absent) and appended after the contract
+    columns; ``stem`` is 'positions' (online) or e.g. 'positions_smoothed'.
+    """
+
+    def __init__(self, outdir: str | Path, extra_columns: tuple[str, ...] = (), stem: str = "positions") -> None:
+        self.outdir = Path(outdir)
+        self.outdir.mkdir(parents=True, exist_ok=True)
+        self.extra_columns = tuple(extra_columns)
+        self.csv_path = self.outdir / f"{stem}.csv"
+        self.jsonl_path = self.outdir / f"{stem}.jsonl"
+        self._csv_fh: IO[str] = open(self.csv_path, "w", newline="", encoding="utf-8")  # noqa: SIM115
+        self._jsonl_fh: IO[str] = open(self.jsonl_path, "w", encoding="utf-8")  # noqa: SIM115
+        self._csv = csv.writer(self._csv_fh, lineterminator="\n")
+        self._csv.writerow(COLUMNS + self.extra_columns)
+        self._csv_fh.flush()
+        self.rows = 0
+
+    def write(self, rows: list[TrackOutput]) -> None:
+        """Append one frame's rows to both files and flush."""
+        for r in rows:
+            rec = row_record(r, self.extra_columns)
+            self._csv.writerow(["" if v is None else (str(v).lower() if isinstance(v, bool) else v)
+                                for v in rec.values()])
+            self._jsonl_fh.write(json.dumps(rec, separators=(",", ":")) + "\n")
+        self.rows += len(rows)
+        self._csv_fh.flush()
+        self._jsonl_fh.flush()
+
+    def close(self) -> None:
+        for fh in (self._csv_fh, self._jsonl_fh):
+            if not fh.closed:
+                fh.close()
+
+    def __enter__(self) -> PositionsWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _parse(key: str, value: str, where: str) -> Any:
+    if key in _STR:
+        return value
+    if key in _BOOL:
+        if value not in ("true", "false"):
+            raise InputError(f"{where}: {key}: expected true/false, got {value!r}")
+        return value == "true"
+    if key in _INT:
+        try:
+            return int(value)
+        except ValueError:
+            raise InputError(f"{where}: {key}: expected an integer, got {value!r}") from None
+    if key in COLUMNS:
+        if value == "":
+            return float("nan")
+        try:
+            return float(value)
+        except ValueError:
+            raise InputError(f"{where}: {key}: expected a number, got {value!r}") from None
+    return value  # extra column: kept as text
+
+
+def read_positions(path: str | Path) -> list[dict]:
+    """Rows of a positions.csv as dicts (ints, floats, bools typed; extra columns as text).
+
+    Only ``frame,time,track_id,x,y`` are required, so any trajectory CSV with those columns can be read.
+    """
+    path = Path(path)
+    try:
+        fh = path.open(newline="", encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read positions file ({exc.strerror})") from None
+    with fh:
+        reader = csv.DictReader(fh)
+        header = reader.fieldnames or []
+        missing = [c for c in ("frame", "time", "track_id", "x", "y") if c not in header]
+        if missing:
+            raise InputError(f"{path}:1: missing column(s) {', '.join(missing)} (expected {','.join(COLUMNS)})")
+        out = []
+        for lineno, rec in enumerate(reader, start=2):
+            if None in rec or any(v is None for v in rec.values()):
+                raise InputError(f"{path}:{lineno}: expected {len(header)} fields")
+            out.append({k: _parse(k, v, f"{path}:{lineno}") for k, v in rec.items()})
+    return out

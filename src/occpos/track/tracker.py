@@ -1,0 +1,283 @@
+"""Multi-person tracker in floor metres: Kalman prediction, gated two-pass Hungarian association, track life.
+
+One :meth:`Tracker.step` per frame (or per fused time window):
+
+1. every track's filter is predicted to the frame time (variable dt from the timestamps);
+2. pass 1: detections with ``score >= track.high_score`` against all tracks (cost: Mahalanobis on the floor
+   + ``image_cost_weight`` x (1 - OKS) in the image; gated; Hungarian);
+3. pass 2 (ByteTrack, Zhang et al. 2022): detections with ``low_score <= score < high_score`` (partly hidden
+   people score low) against the confirmed tracks left over from pass 1; low detections never start tracks;
+4. matched tracks are updated with ``R`` = the estimate's covariance and feed their :class:`HeightFilter` with
+   ``estimate.extra["height_measurement"]``; unmatched high detections start tentative tracks;
+5. life cycle: a tentative track is confirmed after ``birth_hits`` consecutive hits and deleted on its first
+   miss; a confirmed track that misses coasts on its prediction (rows flagged ``predicted``, covariance growing)
+   until ``max_coast`` seconds after its last update, then is deleted.
+
+Choice: tentative tracks are not output (no rows) — a safety consumer should not see one-frame false
+detections; track ids are given at confirmation, so they are dense (1, 2, 3, ...).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from occpos.estimate.records import PersonEstimate
+from occpos.track.association import assign, gated_cost, mahalanobis2, oks
+from occpos.track.kalman import TrackFilter
+
+# re-estimate callback: (detection index, height m, height sigma m) -> new estimate or None (keep the old)
+Reestimate = Callable[[int, float, float], "PersonEstimate | None"]
+
+_HEIGHT_TOL = 1e-3  # m: re-estimate only when the track's height differs from the one used by more than this
+_SCALAR = (str, int, float, bool)
+
+
+@dataclass
+class TrackOutput:
+    """One row of positions.csv: a confirmed track at one frame.
+
+    Attributes: frame, time (s); track_id; x, y, z (m); cov (2, 2) m^2 of (x, y); vx, vy (m/s); speed (m/s);
+    heading (rad, atan2(vy, vx)); state 'standing' | 'moving'; height (m) and whether it was measured;
+    n_used keypoints; predicted (True while coasting without a detection); method; extra (scalar columns,
+    e.g. {"cameras": "c1;c2"} from fusion).
+    """
+
+    frame: int
+    time: float
+    track_id: int
+    x: float
+    y: float
+    z: float
+    cov: np.ndarray
+    vx: float
+    vy: float
+    speed: float
+    heading: float
+    state: str
+    height: float
+    height_known: bool
+    n_used: int
+    predicted: bool
+    method: str
+    extra: dict = field(default_factory=dict)
+
+
+@dataclass
+class HistoryStep:
+    """What the RTS smoother needs of one output row: the row, the filtered state (4,) and covariance (4, 4)."""
+
+    row: TrackOutput
+    x: np.ndarray
+    P: np.ndarray
+
+
+@dataclass
+class Track:
+    """Internal state of one track (tentative or confirmed)."""
+
+    filter: TrackFilter
+    height: Any                     # occpos.estimate.height.HeightFilter
+    first_frame: int
+    first_time: float
+    last_frame: int
+    last_time: float                # time of the last update (detection), s
+    keypoints: np.ndarray           # (17, 3) of the last matched detection
+    method: str
+    n_used: int
+    z: float
+    track_id: int = 0               # 0 while tentative
+    hits: int = 1
+    updates: int = 1
+    predicted_rows: int = 0
+    extra: dict = field(default_factory=dict)
+    history: list[HistoryStep] = field(default_factory=list)
+
+    @property
+    def confirmed(self) -> bool:
+        return self.track_id > 0
+
+
+class Tracker:
+    """Tracks people on the floor from per-frame :class:`PersonEstimate` lists.
+
+    ``Tracker(cfg.track, cfg.height).step(frame, time, estimates) -> list[TrackOutput]``. ``keep_history``
+    stores every output row with its filter state for :func:`occpos.track.smoother.smooth_tracks`.
+    ``height_factory`` builds a track's height filter (default: ``HeightFilter(height_cfg)``).
+    """
+
+    def __init__(self, cfg: Any, height_cfg: Any, *, keep_history: bool | None = None,
+                 height_factory: Callable[[], Any] | None = None) -> None:
+        self.cfg = cfg
+        self.height_cfg = height_cfg
+        self.keep_history = bool(cfg.smooth if keep_history is None else keep_history)
+        if height_factory is None:
+            from occpos.estimate.height import HeightFilter
+
+            def height_factory() -> Any:
+                return HeightFilter(height_cfg)
+        self._height_factory = height_factory
+        self.tracks: list[Track] = []
+        self.finished: list[dict] = []          # summaries of deleted confirmed tracks
+        self.histories: dict[int, list[HistoryStep]] = {}  # track id -> rows (keep_history only)
+        self._next_id = 1
+        self._last_time: float | None = None
+        self.last_assignment: dict[int, int] = {}  # estimate index -> track id (0 = tentative) of the last step
+        self.last_estimates: list[PersonEstimate] = []  # the estimates of the last step after re-estimation
+        self.frames = 0
+        self._last_frame_seen: int | None = None
+
+    # ------------------------------------------------------------------ association
+    def _match(self, tracks: list[Track], dets: list[int], estimates: list[PersonEstimate],
+               fresh_frame: int | None) -> list[tuple[int, int]]:
+        """Gated Hungarian between ``tracks`` and the detections ``dets`` (indices into estimates)."""
+        if not tracks or not dets:
+            return []
+        cfg = self.cfg
+        pred_xy = np.array([t.filter.kf.x[:2, 0] for t in tracks])                  # (T, 2)
+        pred_cov = np.array([t.filter.kf.P[:2, :2] for t in tracks])                # (T, 2, 2)
+        meas_xy = np.array([estimates[d].xy for d in dets], float).reshape(-1, 2)   # (D, 2)
+        meas_cov = np.array([estimates[d].cov for d in dets], float).reshape(-1, 2, 2)
+        d2 = mahalanobis2(pred_xy, pred_cov, meas_xy, meas_cov)
+        dist = np.linalg.norm(meas_xy[None] - pred_xy[:, None], axis=-1)
+        img = None
+        if cfg.image_cost_weight > 0:
+            tk = np.array([t.keypoints for t in tracks])
+            dk = np.array([estimates[d].keypoints for d in dets])
+            img = 1.0 - oks(tk, dk)
+            # keypoints of a track not seen in the previous frame are stale: no image information
+            stale = np.array([t.last_frame != fresh_frame for t in tracks])
+            img[stale] = 0.5
+        cost, allowed = gated_cost(d2, dist, img, cfg.gate_mahalanobis, cfg.gate_metres, cfg.image_cost_weight)
+        return [(tracks[r], dets[c]) for r, c in assign(cost, allowed)]  # type: ignore[misc]
+
+    # ------------------------------------------------------------------ step
+    def step(self, frame: int, time: float, estimates: list[PersonEstimate],
+             reestimate: Reestimate | None = None) -> list[TrackOutput]:
+        """Advance all tracks to ``time`` (s) with this frame's estimates; returns the confirmed tracks' rows.
+
+        ``reestimate(i, height, sigma)`` is called for a detection matched to a track whose height differs from
+        the one the estimate used, so the floor position uses the person's own height.
+        """
+        cfg = self.cfg
+        estimates = list(estimates)
+        prev_frame = self._last_frame_seen
+        for t in self.tracks:
+            t.filter.predict_to(time)
+        high_score = getattr(cfg, "high_score", 0.25)
+        high = [i for i, e in enumerate(estimates) if e.score >= high_score]
+        low = [i for i, e in enumerate(estimates) if cfg.low_score <= e.score < high_score]
+        matches = self._match(self.tracks, high, estimates, prev_frame)
+        used_tracks = {id(t) for t, _ in matches}
+        rest = [t for t in self.tracks if id(t) not in used_tracks and t.confirmed]
+        matches += self._match(rest, low, estimates, prev_frame)
+        matched_dets = {d for _, d in matches}
+        matched_tracks = {id(t) for t, _ in matches}
+
+        self.last_assignment = {}
+        for t, d in matches:
+            est = estimates[d]
+            t.height.update(est.extra.get("height_measurement"))
+            if reestimate is not None and t.height.known and (
+                    not math.isfinite(est.height) or abs(t.height.height - est.height) > _HEIGHT_TOL):
+                new = reestimate(d, float(t.height.height), float(t.height.sigma))
+                if new is not None:
+                    new.extra = {**est.extra, **new.extra}
+                    estimates[d] = est = new
+            t.filter.update(est.xy, est.cov)
+            t.last_frame, t.last_time = frame, float(time)
+            t.keypoints, t.method, t.n_used, t.z = est.keypoints, est.method, int(est.n_used), float(est.z)
+            t.extra = {k: v for k, v in est.extra.items() if k != "height_measurement" and isinstance(v, _SCALAR)}
+            t.hits += 1
+            t.updates += 1
+            if not t.confirmed and t.hits >= cfg.birth_hits:
+                self._confirm(t)
+            self.last_assignment[d] = t.track_id
+
+        survivors: list[Track] = []
+        for t in self.tracks:
+            if id(t) in matched_tracks:
+                survivors.append(t)
+            elif not t.confirmed:
+                continue                                  # tentative + miss: deleted
+            elif time - t.last_time > cfg.max_coast:
+                self._finish(t)
+            else:
+                t.hits = 0                                # consecutive-hit counter restarts after a miss
+                survivors.append(t)
+        self.tracks = survivors
+
+        for d in high:
+            if d in matched_dets:
+                continue
+            est = estimates[d]
+            t = Track(filter=TrackFilter(np.asarray(est.xy, float), np.asarray(est.cov, float), time,
+                                         cfg.process_noise),
+                      height=self._height_factory(), first_frame=frame, first_time=float(time),
+                      last_frame=frame, last_time=float(time), keypoints=est.keypoints, method=est.method,
+                      n_used=int(est.n_used), z=float(est.z),
+                      extra={k: v for k, v in est.extra.items()
+                             if k != "height_measurement" and isinstance(v, _SCALAR)})
+            t.height.update(est.extra.get("height_measurement"))
+            if cfg.birth_hits <= 1:
+                self._confirm(t)
+            self.tracks.append(t)
+            self.last_assignment[d] = t.track_id
+
+        rows = [self._row(t, frame, time) for t in self.tracks if t.confirmed]
+        self.last_estimates = estimates
+        self._last_frame_seen = frame
+        self._last_time = float(time)
+        self.frames += 1
+        return rows
+
+    def _confirm(self, t: Track) -> None:
+        t.track_id = self._next_id
+        self._next_id += 1
+
+    def _row(self, t: Track, frame: int, time: float) -> TrackOutput:
+        x = t.filter.x
+        P = t.filter.P
+        predicted = t.last_frame != frame
+        if predicted:
+            t.predicted_rows += 1
+        vx, vy = float(x[2]), float(x[3])
+        speed = math.hypot(vx, vy)
+        row = TrackOutput(frame=int(frame), time=float(time), track_id=t.track_id, x=float(x[0]), y=float(x[1]),
+                          z=t.z, cov=P[:2, :2].copy(), vx=vx, vy=vy, speed=speed, heading=math.atan2(vy, vx),
+                          state="moving" if speed >= self.cfg.standing_speed else "standing",
+                          height=float(t.height.height), height_known=bool(t.height.known), n_used=t.n_used,
+                          predicted=predicted, method=t.method, extra=dict(t.extra))
+        if self.keep_history:
+            self.histories.setdefault(t.track_id, []).append(HistoryStep(row, x, P))
+        return row
+
+    # ------------------------------------------------------------------ bookkeeping
+    def _summary(self, t: Track, status: str) -> dict:
+        return {"track_id": t.track_id, "status": status, "first_frame": t.first_frame,
+                "last_frame": t.last_frame, "first_time": t.first_time, "last_time": t.last_time,
+                "lifetime_s": t.last_time - t.first_time, "updates": t.updates,
+                "predicted_rows": t.predicted_rows, "height": float(t.height.height),
+                "height_sigma": float(t.height.sigma), "height_known": bool(t.height.known)}
+
+    def _finish(self, t: Track) -> None:
+        self.finished.append(self._summary(t, "deleted"))
+
+    def track_height(self, track_id: int) -> tuple[float, float, bool]:
+        """(height m, sigma m, known) of a confirmed track, active or deleted; KeyError if unknown."""
+        for t in self.tracks:
+            if t.track_id == track_id and t.confirmed:
+                return float(t.height.height), float(t.height.sigma), bool(t.height.known)
+        for s in self.finished:
+            if s["track_id"] == track_id:
+                return s["height"], s["height_sigma"], s["height_known"]
+        raise KeyError(track_id)
+
+    def summaries(self) -> list[dict]:
+        """Summaries of every confirmed track so far (deleted ones and the active ones), by id."""
+        out = list(self.finished) + [self._summary(t, "active") for t in self.tracks if t.confirmed]
+        return sorted(out, key=lambda s: s["track_id"])

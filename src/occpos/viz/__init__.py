@@ -1,0 +1,1 @@
+"""Drawing: annotated video frames and the top-down floor map (OpenCV only)."""

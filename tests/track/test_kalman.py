@@ -1,0 +1,39 @@
+"""Constant-velocity Kalman filter against a step checked by hand."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from occpos.track.kalman import TrackFilter, process_noise, transition
+
+
+def test_process_noise_closed_form():
+    dt, q = 0.2, 1.5
+    Q = process_noise(dt, q)
+    # per axis q^2 [[dt^4/4, dt^3/2], [dt^3/2, dt^2]], state (x, y, vx, vy)
+    assert np.isclose(Q[0, 0], q**2 * dt**4 / 4) and np.isclose(Q[1, 1], q**2 * dt**4 / 4)
+    assert np.isclose(Q[0, 2], q**2 * dt**3 / 2) and np.isclose(Q[2, 2], q**2 * dt**2)
+    assert Q[0, 1] == 0 and Q[0, 3] == 0
+    assert np.allclose(process_noise(0.0, q), 0)
+
+
+def test_hand_checked_predict_update():
+    # 1D per axis, dt = 1, q = 1: F = [[1, 1], [0, 1]], Q = [[1/4, 1/2], [1/2, 1]]
+    f = TrackFilter(np.array([0.0, 0.0]), np.eye(2) * 1.0, time=0.0, accel_sigma=1.0, speed_sigma=1.0)
+    f.predict_to(1.0)
+    # P = F diag(1, 1) F^T + Q = [[2, 1], [1, 1]] + Q = [[2.25, 1.5], [1.5, 2]]
+    assert np.allclose(f.P[0, 0], 2.25) and np.allclose(f.P[0, 2], 1.5) and np.allclose(f.P[2, 2], 2.0)
+    f.update(np.array([1.0, 0.0]), np.eye(2) * 0.75)
+    # S = 2.25 + 0.75 = 3; K = [2.25, 1.5] / 3 = [0.75, 0.5]; x = K * 1
+    assert np.allclose(f.x, [0.75, 0.0, 0.5, 0.0])
+    # P = (I - K H) P (Joseph form with R): P_xx = (1 - 0.75) * 2.25 = 0.5625
+    assert np.isclose(f.P[0, 0], 0.5625) and np.isclose(f.P[2, 2], 2.0 - 0.5 * 1.5)
+    assert np.allclose(transition(0.5) @ np.array([1, 2, 2, -2]), [2, 1, 2, -2])
+
+
+def test_no_time_step_no_change():
+    f = TrackFilter(np.array([1.0, 2.0]), np.eye(2) * 0.01, time=3.0, accel_sigma=1.5)
+    P0 = f.P
+    f.predict_to(3.0)
+    f.predict_to(2.0)  # out-of-order time: ignored
+    assert np.allclose(f.P, P0) and f.time == 3.0

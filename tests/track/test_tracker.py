@@ -1,0 +1,215 @@
+"""Tracker life cycle and association on estimates built directly (no camera needed)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from track_helpers import make_estimate
+
+from occpos.config import Config
+
+DT = 0.1  # s, 10 fps
+
+
+class FixedHeight:
+    """Minimal height filter for tests not about height: the contract's attributes, a fixed default."""
+
+    def __init__(self) -> None:
+        self.height, self.sigma, self.known = 1.75, 0.08, False
+
+    def update(self, measurement) -> None:
+        pass
+
+
+def make_tracker(**track):
+    from occpos.track.tracker import Tracker
+
+    cfg = Config()
+    for k, v in track.items():
+        setattr(cfg.track, k, v)
+    return Tracker(cfg.track, cfg.height, height_factory=FixedHeight)
+
+
+def run(tracker, frames):
+    """frames: list of lists of estimates -> list of row lists."""
+    return [tracker.step(i, i * DT, ests) for i, ests in enumerate(frames)]
+
+
+def ids_near(rows, xy, tol=0.3):
+    return [r.track_id for r in rows if np.hypot(r.x - xy[0], r.y - xy[1]) < tol]
+
+
+def test_birth_after_n_hits_and_tentative_not_output():
+    tr = make_tracker(birth_hits=3)
+    out = run(tr, [[make_estimate([1.0, 1.0])] for _ in range(4)])
+    assert [len(r) for r in out] == [0, 0, 1, 1]
+    assert out[2][0].track_id == 1 and not out[2][0].predicted
+
+
+def test_tentative_deleted_on_miss():
+    tr = make_tracker(birth_hits=3)
+    frames = [[make_estimate([1.0, 1.0])], [make_estimate([1.0, 1.0])], [], [make_estimate([1.0, 1.0])]]
+    out = run(tr, frames)
+    assert all(len(r) == 0 for r in out)
+    assert len(tr.tracks) == 1 and not tr.tracks[0].confirmed and tr.tracks[0].hits == 1
+
+
+def test_crossing_people_keep_their_ids():
+    """Two people walk diagonally across each other at 1.2 m/s; ids follow the straight lines."""
+    rng = np.random.default_rng(3)
+    tr = make_tracker(birth_hits=2)
+    n = 40
+    frames = []
+    truth = []
+    for i in range(n):
+        t = i * DT
+        a = np.array([0.0 + 1.2 * t, 0.0 + 0.6 * t])
+        b = np.array([4.8 - 1.2 * t, 0.0 + 0.6 * t])
+        truth.append((a, b))
+        frames.append([make_estimate(p + rng.normal(0, 0.03, 2), sigma=0.05) for p in (b, a)])
+    out = run(tr, frames)
+    id_a = ids_near(out[3], truth[3][0])
+    id_b = ids_near(out[3], truth[3][1])
+    assert len(id_a) == 1 and len(id_b) == 1 and id_a != id_b
+    for i in range(3, n):
+        assert ids_near(out[i], truth[i][0], 0.25) == id_a or np.linalg.norm(truth[i][0] - truth[i][1]) < 0.3
+        assert ids_near(out[i], truth[i][1], 0.25) == id_b or np.linalg.norm(truth[i][0] - truth[i][1]) < 0.3
+    assert ids_near(out[-1], truth[-1][0]) == id_a and ids_near(out[-1], truth[-1][1]) == id_b
+
+
+def _walk_with_gap(gap_frames: int, n=40, start=10):
+    frames = []
+    for i in range(n):
+        xy = np.array([1.0 + 1.0 * i * DT, 2.0])
+        frames.append([] if start <= i < start + gap_frames else [make_estimate(xy)])
+    return frames
+
+
+def test_short_occlusion_keeps_id_and_flags_predicted_rows():
+    tr = make_tracker(birth_hits=3, max_coast=2.0)
+    out = run(tr, _walk_with_gap(10))  # 1.0 s gap < 2.0 s
+    gap = out[10:20]
+    assert all(len(r) == 1 and r[0].predicted for r in gap)
+    assert all(r[0].track_id == 1 for r in gap)
+    covs = [r[0].cov[0, 0] for r in gap]
+    assert all(b > a for a, b in zip(covs[:-1], covs[1:], strict=True))  # uncertainty grows while coasting
+    assert abs(gap[-1][0].x - (1.0 + 19 * DT)) < 0.2  # the prediction walks on at the track's speed
+    after = out[20:]
+    assert all(len(r) == 1 and r[0].track_id == 1 and not r[0].predicted for r in after)
+    assert tr.summaries()[0]["predicted_rows"] == 10
+
+
+def test_long_occlusion_deletes_the_track():
+    tr = make_tracker(birth_hits=3, max_coast=0.5)
+    out = run(tr, _walk_with_gap(15))  # 1.5 s gap > 0.5 s
+    assert len(out[12]) == 1 and out[12][0].predicted
+    assert out[17] == []
+    assert tr.finished and tr.finished[0]["track_id"] == 1
+    later = [r for rows in out[28:] for r in rows]  # re-born after birth_hits
+    assert later and all(r.track_id == 2 for r in later)
+
+
+def test_low_score_detection_matched_in_second_pass_but_never_starts_tracks():
+    tr = make_tracker(birth_hits=2, low_score=0.1, high_score=0.5)
+    frames = [[make_estimate([1.0 + 0.1 * i, 1.0], score=0.9)] for i in range(5)]
+    frames += [[make_estimate([1.0 + 0.1 * i, 1.0], score=0.2)] for i in range(5, 10)]
+    out = run(tr, frames)
+    assert all(len(r) == 1 and not r[0].predicted and r[0].track_id == 1 for r in out[5:])
+    tr2 = make_tracker(birth_hits=1, low_score=0.1, high_score=0.5)
+    out2 = run(tr2, [[make_estimate([3.0, 3.0], score=0.2)] for _ in range(5)])
+    assert all(r == [] for r in out2)
+    tr3 = make_tracker(birth_hits=1, low_score=0.3, high_score=0.5)
+    frames3 = [[make_estimate([1.0, 1.0], score=0.9)]] + [[make_estimate([1.0, 1.0], score=0.2)]] * 3
+    assert all(r[0].predicted for r in run(tr3, frames3)[1:])  # below low_score: ignored
+
+
+def test_gate_rejects_far_detection():
+    tr = make_tracker(birth_hits=1, gate_metres=1.0)
+    out = run(tr, [[make_estimate([1.0, 1.0])], [make_estimate([3.0, 1.0])]])
+    ids = sorted(r.track_id for r in out[1])
+    assert ids == [1, 2]  # old track coasts, the far detection is a new person
+    assert [r.predicted for r in sorted(out[1], key=lambda r: r.track_id)] == [True, False]
+
+
+def test_image_cost_breaks_a_floor_tie():
+    """Two tracks at the same floor point (e.g. one person behind another): the keypoints decide."""
+    from occpos.track.association import oks
+
+    def kps(u0):
+        k = np.zeros((17, 3))
+        k[:, 0] = u0 + np.linspace(0, 40, 17)
+        k[:, 1] = np.linspace(100, 260, 17)
+        k[:, 2] = 0.9
+        return k
+
+    a, b = kps(100), kps(400)
+    o = oks(np.stack([a, b]), np.stack([b, a]))
+    assert o[0, 1] > 0.99 and o[0, 0] < 0.01
+    tr = make_tracker(birth_hits=1, image_cost_weight=1.0)
+    tr.step(0, 0.0, [make_estimate([1.0, 1.0], keypoints=a), make_estimate([1.02, 1.0], keypoints=b)])
+    ids = tr.last_assignment
+    tr.step(1, DT, [make_estimate([1.02, 1.0], keypoints=b), make_estimate([1.0, 1.0], keypoints=a)])
+    assert tr.last_assignment == {0: ids[1], 1: ids[0]}
+
+
+def test_speed_heading_state():
+    tr = make_tracker(birth_hits=1, standing_speed=0.15)
+    out = run(tr, [[make_estimate([0.0, 1.0 * i * DT], sigma=0.01)] for i in range(30)])
+    r = out[-1][0]
+    assert r.speed == pytest.approx(1.0, abs=0.1)
+    assert r.heading == pytest.approx(np.pi / 2, abs=0.1)
+    assert r.state == "moving"
+    tr2 = make_tracker(birth_hits=1)
+    out2 = run(tr2, [[make_estimate([2.0, 2.0], sigma=0.01)] for i in range(30)])
+    assert out2[-1][0].state == "standing"
+
+
+def test_reestimate_called_only_when_height_differs():
+    calls = []
+
+    class Known(FixedHeight):
+        def __init__(self) -> None:
+            super().__init__()
+            self.height, self.known = 1.60, True
+
+    from occpos.track.tracker import Tracker
+
+    cfg = Config()
+    cfg.track.birth_hits = 1
+    tr = Tracker(cfg.track, cfg.height, height_factory=Known)
+
+    def re(i, h, s):
+        calls.append((i, h))
+        return make_estimate([1.5, 1.0], height=h)
+
+    tr.step(0, 0.0, [make_estimate([1.0, 1.0], height=1.75)], reestimate=re)
+    assert calls == []  # new track: no match, nothing to re-estimate
+    tr.step(1, DT, [make_estimate([1.0, 1.0], height=1.75)], reestimate=re)
+    assert calls == [(0, 1.60)] and tr.last_estimates[0].height == 1.60
+    tr.step(2, 2 * DT, [make_estimate([1.0, 1.0], height=1.60)], reestimate=re)
+    assert len(calls) == 1  # same height: no second estimate
+
+
+def test_height_kept_per_track(tmp_path):
+    from track_helpers import height_factory
+
+    from occpos.track.tracker import Tracker
+
+    cfg = Config()
+    if height_factory(cfg.height) is None:
+        pytest.skip("occpos.estimate.height not available yet")
+    cfg.track.birth_hits = 1
+    cfg.track.max_coast = 5.0
+    tr = Tracker(cfg.track, cfg.height)
+    rng = np.random.default_rng(0)
+    for i in range(40):
+        ests = [make_estimate([1.0, 1.0], height_measurement=1.62 + rng.normal(0, 0.005)),
+                make_estimate([4.0, 1.0], height_measurement=1.91 + rng.normal(0, 0.005))]
+        if 20 <= i < 30:
+            ests = ests[1:]  # person 1 hidden for 1 s
+        rows = tr.step(i, i * DT, ests)
+    by_id = {r.track_id: r for r in rows}
+    assert set(by_id) == {1, 2}
+    assert by_id[1].height_known and by_id[1].height == pytest.approx(1.62, abs=0.01)
+    assert by_id[2].height_known and by_id[2].height == pytest.approx(1.91, abs=0.01)
+    assert tr.track_height(1)[0] == pytest.approx(1.62, abs=0.01)
