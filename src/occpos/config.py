@@ -70,6 +70,8 @@ class TrackConfig:
     gate_metres: float = p(1.0, "m", "hard gate on the Euclidean distance to the prediction")
     image_cost_weight: float = p(0.2, "-", "weight of the image-space keypoint cost in association")
     low_score: float = p(0.1, "-", "detections between low_score and pose.conf enter the second pass")
+    high_score: float = p(0.25, "-", "detections scoring at least this enter the first pass and may start "
+                          "tracks (keep equal to pose.conf; the pose stage then runs with conf = low_score)")
     birth_hits: int = p(3, "frames", "hits needed before a track is confirmed")
     max_coast: float = p(2.0, "s", "a lost track is predicted (coasts) this long, then deleted")
     standing_speed: float = p(0.15, "m/s", "below this speed a track is 'standing'")
