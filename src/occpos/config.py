@@ -38,6 +38,13 @@ class PoseConfig:
     intra_op_threads: int = p(2, "-", "onnxruntime intra-op threads (cores used by one inference)")
     inter_op_threads: int = p(1, "-", "onnxruntime inter-op threads")
     queue_size: int = p(8, "frames", "bounded frame queue between the capture thread and the pipeline")
+    rect: bool = p(True, "-", "pad the network input only to the next stride multiple (faster on frames whose "
+                   "aspect ratio differs from imgsz); false = exactly imgsz")
+    max_det: int = p(300, "people", "most people kept per frame (Ultralytics default)")
+    floor_area: list = p([], "m", "floor area [x0, y0, x1, y1] watched; with a camera it sets the ROI to where "
+                         "a person standing there can appear; empty = off")
+    roi_max_height: float = p(2.2, "m", "tallest person assumed by the floor-area ROI")
+    roi_margin: int = p(16, "px", "margin added around the floor-area ROI")
 
 
 @dataclass
