@@ -1,0 +1,115 @@
+"""People's paths over time: piecewise segments (walk, stand, turn on the spot), sampled vectorised.
+
+A walking person faces the walking direction; a standing person keeps the last heading; turning segments
+change the heading linearly. The gait phase is the walked distance divided by the stride length
+(``phase = 2 pi s / stride``), so a stride is one full left + right cycle.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from occpos.simulate.scene import PersonSpec
+
+
+@dataclass
+class Timeline:
+    """Segments of one person, arrays of shape (S,) / (S, 2).
+
+    t0, t1: segment start/end (s); p0, p1: (S, 2) floor positions (m); h0, h1: headings (rad);
+    walking: (S,) bool; s0: walked distance at t0 (m).
+    """
+
+    t0: np.ndarray
+    t1: np.ndarray
+    p0: np.ndarray
+    p1: np.ndarray
+    h0: np.ndarray
+    h1: np.ndarray
+    walking: np.ndarray
+    s0: np.ndarray
+    end: float                 # s, end of the last step
+    appear: float              # s
+    leave: bool
+    visits: list[tuple[str, float, float]]   # (landmark, t_start, t_end) standing periods, s
+
+
+@dataclass
+class PathSample:
+    """One person sampled at F times: xy (F, 2) m, heading (F,) rad, walking (F,) bool, phase (F,) rad,
+    speed (F,) m/s, present (F,) bool."""
+
+    xy: np.ndarray
+    heading: np.ndarray
+    walking: np.ndarray
+    phase: np.ndarray
+    speed: np.ndarray
+    present: np.ndarray
+
+
+def build_timeline(person: PersonSpec) -> Timeline:
+    """Turn the path steps into segments starting at ``person.appear``."""
+    t, pos, h, s = person.appear, person.start.astype(float).copy(), float(person.heading), 0.0
+    rows: list[tuple] = []
+    visits: list[tuple[str, float, float]] = []
+
+    def walk_to(target: np.ndarray, speed: float) -> None:
+        nonlocal t, pos, h, s
+        d = float(np.linalg.norm(target - pos))
+        if d < 1e-9:
+            return
+        h = math.atan2(target[1] - pos[1], target[0] - pos[0])
+        dt = d / speed
+        rows.append((t, t + dt, pos.copy(), target.copy(), h, h, True, s))
+        t, pos, s = t + dt, target.copy(), s + d
+
+    def stand(duration: float, turn: float) -> None:
+        nonlocal t, h
+        if duration <= 0:
+            return
+        rows.append((t, t + duration, pos.copy(), pos.copy(), h, h + turn, False, s))
+        t, h = t + duration, h + turn
+
+    for st in person.steps:
+        speed = st.speed if st.speed is not None else person.speed
+        if st.kind == "to":
+            walk_to(st.target, speed)
+        elif st.kind in ("pause", "turn"):
+            stand(st.duration, st.turn)
+        else:  # visit: walk there, stand (and turn); the standing period is the visit
+            walk_to(st.target, speed)
+            t_start = t
+            stand(st.duration, st.turn)
+            visits.append((st.landmark, t_start, t))
+    if not rows:  # a person without steps stands at the start
+        rows.append((t, t, pos.copy(), pos.copy(), h, h, False, s))
+    cols = list(zip(*rows, strict=True))
+    return Timeline(t0=np.array(cols[0]), t1=np.array(cols[1]), p0=np.array(cols[2]), p1=np.array(cols[3]),
+                    h0=np.array(cols[4]), h1=np.array(cols[5]), walking=np.array(cols[6], bool),
+                    s0=np.array(cols[7]), end=t, appear=person.appear, leave=person.leave, visits=visits)
+
+
+def sample(tl: Timeline, times: np.ndarray, stride: float) -> PathSample:
+    """Sample a timeline at ``times`` (F,) s -> :class:`PathSample` (positions held before/after the path)."""
+    times = np.asarray(times, float)
+    k = np.clip(np.searchsorted(tl.t0, times, side="right") - 1, 0, len(tl.t0) - 1)
+    dur = tl.t1[k] - tl.t0[k]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = np.where(dur > 0, (times - tl.t0[k]) / dur, 1.0)
+    a = np.clip(a, 0.0, 1.0)
+    xy = tl.p0[k] + a[:, None] * (tl.p1[k] - tl.p0[k])
+    heading = tl.h0[k] + a * (tl.h1[k] - tl.h0[k])
+    inside = (times >= tl.t0[k]) & (times < tl.t1[k])
+    walking = tl.walking[k] & inside
+    seg_len = np.linalg.norm(tl.p1[k] - tl.p0[k], axis=1)
+    walked = tl.s0[k] + a * seg_len
+    phase = 2 * math.pi * walked / stride
+    with np.errstate(invalid="ignore", divide="ignore"):
+        speed = np.where(walking & (dur > 0), seg_len / np.where(dur > 0, dur, 1.0), 0.0)
+    present = times >= tl.appear - 1e-12
+    if tl.leave:
+        present &= times <= tl.end + 1e-12
+    return PathSample(xy=xy, heading=heading, walking=walking, phase=phase, speed=speed, present=present)

@@ -1,0 +1,348 @@
+"""Scene files for ``occpos simulate``: schema, validation and loading.
+
+A scene is YAML (``format: occpos-scene/1`` optional). Every key, its unit and its default; unknown keys are an
+error naming the file and the dotted key::
+
+    name: thesis_static          # scene name (default: file stem)
+    fps: 10.0                    # frames per second of every camera (Hz)
+    duration: 20.0               # s; or `frames: 200` (one of the two)
+    seed: 0                      # default random seed (the CLI's --seed overrides it)
+    floor_area: [x0, y0, x1, y1] # m, world rectangle used for false positives and plots (default: from paths)
+    cameras:                     # one or more
+      - file: ../calib/cam.yaml  # camera file (any format Camera.load reads), relative to the scene file
+        name: cam0               # optional: rename
+      - name: cam1               # or inline: image_size [w, h] px, K 3x3 px, dist (OpenCV), rvec, tvec (m)
+        image_size: [1920, 1080]
+        K: [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]
+        dist: [k1, k2, p1, p2, k3]
+        rvec: [rx, ry, rz]       # world -> camera, Rodrigues (rad)
+        tvec: [tx, ty, tz]       # world -> camera (m)
+        time_offset: 0.0         # s added to this camera's timestamps (clock offset)
+    landmarks:                   # optional surveyed floor points (thesis Table 4.1)
+      - {id: "21", x: 4.712, y: 1.999}   # m
+    people:
+      - id: 1                    # integer track id of the truth
+        height: 1.80             # m, standing height (top of the head)
+        proportion_sigma: 0.01   # std of each keypoint height ratio (fraction of height) per person
+        width_scale: 1.0         # lateral body offsets scale (1 = typical adult scaled by height / 1.75 m)
+        start: [x, y]            # m, initial floor position (or the first landmark visited)
+        heading: 90              # deg, initial facing direction (0 = +x, 90 = +y)
+        speed: 1.2               # m/s default walking speed
+        stride: 1.4              # m, gait stride length (two steps: left + right)
+        arm_swing: 1.0           # arm swing amplitude relative to the default (0 = none)
+        appear: 0.0              # s, time the person enters the scene
+        leave: false             # true: the person disappears when the path ends
+        path:                    # steps, executed in order
+          - {to: [x, y], speed: 1.0}          # walk straight to a floor point (speed optional)
+          - {pause: 3.0}                       # stand still for s
+          - {turn: 360, duration: 8.0}         # turn on the spot by deg over s (positive = counter-clockwise)
+          - {visit: "21", pause: 5.0, turn: 0} # walk to a landmark, stand (and turn) there; a visits.csv row
+    occluders:
+      - {box: {min: [x, y, z], max: [x, y, z]}, name: trolley}   # axis-aligned box, m
+      - {plane: {a: [x, y], b: [x, y], z: [z0, z1]}}             # vertical plane between floor points, m
+    detector: {...}              # the detector model, see occpos.simulate.detector.DetectorModel
+
+Landmark visits record the frames during which the person stands on the landmark (after arriving, before
+leaving), so evaluation uses standing periods only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from occpos.camera.model import Camera
+from occpos.errors import InputError
+
+FORMAT_TAG = "occpos-scene/1"
+
+_SCENE_KEYS = {"format", "name", "fps", "duration", "frames", "seed", "floor_area", "cameras", "landmarks",
+               "people", "occluders", "detector"}
+_CAMERA_KEYS = {"file", "name", "image_size", "K", "dist", "rvec", "tvec", "time_offset"}
+_PERSON_KEYS = {"id", "height", "proportion_sigma", "width_scale", "start", "heading", "speed", "stride",
+                "arm_swing", "appear", "leave", "path"}
+_STEP_KEYS = {"to": {"to", "speed"}, "pause": {"pause", "turn"}, "turn": {"turn", "duration"},
+              "visit": {"visit", "pause", "turn", "speed"}}
+
+
+@dataclass
+class Step:
+    """One path step: kind in {'to', 'pause', 'turn', 'visit'}; target (2,) m for 'to'/'visit'."""
+
+    kind: str
+    target: np.ndarray | None = None
+    speed: float | None = None       # m/s
+    duration: float = 0.0            # s (pause / turn duration)
+    turn: float = 0.0                # rad, total turn during the step
+    landmark: str | None = None
+
+
+@dataclass
+class PersonSpec:
+    id: int
+    height: float                    # m
+    start: np.ndarray                # (2,) m
+    heading: float                   # rad
+    speed: float = 1.2               # m/s; typical walking speed (Bohannon 1997: ~1.3-1.4 m/s self-selected)
+    stride: float = 1.4              # m; typical adult stride ~0.8 x height (Winter, gait data)
+    proportion_sigma: float = 0.01   # ratio units; thesis Table 4.3 std of keypoint ratios 0.004-0.014
+    width_scale: float = 1.0
+    arm_swing: float = 1.0
+    appear: float = 0.0              # s
+    leave: bool = False
+    steps: list[Step] = field(default_factory=list)
+
+
+@dataclass
+class Occluder:
+    """Axis-aligned box (lo, hi (3,) m) or vertical rectangle (a, b (2,) floor points, z0, z1 m)."""
+
+    kind: str                        # 'box' | 'plane'
+    lo: np.ndarray | None = None
+    hi: np.ndarray | None = None
+    a: np.ndarray | None = None
+    b: np.ndarray | None = None
+    z: tuple[float, float] = (0.0, 0.0)
+    name: str = ""
+
+
+@dataclass
+class Scene:
+    name: str
+    fps: float                       # Hz
+    n_frames: int
+    cameras: list[Camera]
+    time_offsets: dict[str, float]   # s per camera
+    people: list[PersonSpec]
+    occluders: list[Occluder]
+    landmarks: dict[str, np.ndarray]  # id -> (2,) m
+    detector: dict
+    seed: int = 0
+    floor_area: tuple[float, float, float, float] | None = None
+    source: Path | None = None
+    raw: dict = field(default_factory=dict)
+
+
+# --------------------------------------------------------------------------- helpers
+def _num(v: Any, where: str, lo: float | None = None, hi: float | None = None, strict_lo: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise InputError(f"{where}: expected a finite number, got {v!r}")
+    v = float(v)
+    if lo is not None and (v < lo or (strict_lo and v == lo)):
+        raise InputError(f"{where}: expected a number {'>' if strict_lo else '>='} {lo}, got {v}")
+    if hi is not None and v > hi:
+        raise InputError(f"{where}: expected a number <= {hi}, got {v}")
+    return v
+
+
+def _vec(v: Any, n: int, where: str) -> np.ndarray:
+    if not isinstance(v, (list, tuple)) or len(v) != n:
+        raise InputError(f"{where}: expected a list of {n} numbers, got {v!r}")
+    return np.array([_num(x, f"{where}[{i}]") for i, x in enumerate(v)])
+
+
+def _keys(d: Any, allowed: set[str], where: str) -> dict:
+    if not isinstance(d, dict):
+        raise InputError(f"{where}: expected a mapping, got {type(d).__name__}")
+    unknown = set(map(str, d)) - allowed
+    if unknown:
+        raise InputError(f"{where}: unknown key(s) {', '.join(sorted(unknown))} "
+                         f"(expected some of {', '.join(sorted(allowed))})")
+    return d
+
+
+# --------------------------------------------------------------------------- sections
+def _camera(d: Any, where: str, base: Path) -> tuple[Camera, float]:
+    from occpos.camera.io import camera_from_dict
+
+    d = _keys(d, _CAMERA_KEYS, where)
+    offset = _num(d.get("time_offset", 0.0), f"{where}.time_offset")
+    if "file" in d:
+        extra = set(d) - {"file", "name", "time_offset"}
+        if extra:
+            raise InputError(f"{where}: 'file' cannot be combined with {', '.join(sorted(extra))}")
+        path = Path(str(d["file"]))
+        if not path.is_absolute():
+            path = base / path
+        cam = Camera.load(path)
+        if d.get("name"):
+            cam.name = str(d["name"])
+    else:
+        inline = {k: v for k, v in d.items() if k != "time_offset"}
+        if "name" not in inline:
+            raise InputError(f"{where}: inline camera needs a 'name'")
+        cam = camera_from_dict(inline, f"{where}")
+    if not cam.has_pose:
+        raise InputError(f"{where}: camera {cam.name} has no extrinsics (rvec, tvec)")
+    return cam, offset
+
+
+def _step(d: Any, where: str, landmarks: dict[str, np.ndarray]) -> Step:
+    if not isinstance(d, dict):
+        raise InputError(f"{where}: expected a mapping such as {{to: [x, y]}}, got {d!r}")
+    kinds = [k for k in ("to", "visit", "turn", "pause") if k in d]
+    if not kinds:
+        raise InputError(f"{where}: a step needs one of to, visit, pause, turn")
+    kind = kinds[0]
+    if kind == "pause" and "turn" in d:
+        kind = "pause"
+    _keys(d, _STEP_KEYS[kind], where)
+    speed = None if d.get("speed") is None else _num(d["speed"], f"{where}.speed", 0.0, strict_lo=True)
+    if kind == "to":
+        return Step("to", target=_vec(d["to"], 2, f"{where}.to"), speed=speed)
+    if kind == "pause":
+        return Step("pause", duration=_num(d["pause"], f"{where}.pause", 0.0),
+                    turn=math.radians(_num(d.get("turn", 0.0), f"{where}.turn")))
+    if kind == "turn":
+        dur = _num(d.get("duration", 0.0), f"{where}.duration", 0.0, strict_lo=True)
+        return Step("turn", duration=dur, turn=math.radians(_num(d["turn"], f"{where}.turn")))
+    lid = str(d["visit"])
+    if lid not in landmarks:
+        raise InputError(f"{where}.visit: unknown landmark {lid!r} (scene landmarks: "
+                         f"{', '.join(landmarks) or 'none'})")
+    return Step("visit", target=landmarks[lid].copy(), speed=speed, landmark=lid,
+                duration=_num(d.get("pause", 0.0), f"{where}.pause", 0.0),
+                turn=math.radians(_num(d.get("turn", 0.0), f"{where}.turn")))
+
+
+def _person(d: Any, where: str, landmarks: dict[str, np.ndarray]) -> PersonSpec:
+    d = _keys(d, _PERSON_KEYS, where)
+    if "id" not in d or isinstance(d["id"], bool) or not isinstance(d["id"], int) or d["id"] < 0:
+        raise InputError(f"{where}.id: expected a non-negative integer, got {d.get('id')!r}")
+    raw_path = d.get("path", []) or []
+    if not isinstance(raw_path, list):
+        raise InputError(f"{where}.path: expected a list of steps")
+    steps = [_step(s, f"{where}.path[{i}]", landmarks) for i, s in enumerate(raw_path)]
+    if "start" in d:
+        start = _vec(d["start"], 2, f"{where}.start")
+    else:
+        first = next((s for s in steps if s.target is not None), None)
+        if first is None:
+            raise InputError(f"{where}: needs 'start' [x, y] (m) or a path with a 'to'/'visit' step")
+        start = first.target.copy()
+    return PersonSpec(
+        id=int(d["id"]),
+        height=_num(d.get("height", 1.75), f"{where}.height", 0.5, 2.5),
+        start=start,
+        heading=math.radians(_num(d.get("heading", 0.0), f"{where}.heading")),
+        speed=_num(d.get("speed", 1.2), f"{where}.speed", 0.0, strict_lo=True),
+        stride=_num(d.get("stride", 1.4), f"{where}.stride", 0.0, strict_lo=True),
+        proportion_sigma=_num(d.get("proportion_sigma", 0.01), f"{where}.proportion_sigma", 0.0, 0.1),
+        width_scale=_num(d.get("width_scale", 1.0), f"{where}.width_scale", 0.0, 3.0),
+        arm_swing=_num(d.get("arm_swing", 1.0), f"{where}.arm_swing", 0.0, 3.0),
+        appear=_num(d.get("appear", 0.0), f"{where}.appear", 0.0),
+        leave=bool(d.get("leave", False)),
+        steps=steps,
+    )
+
+
+def _occluder(d: Any, where: str) -> Occluder:
+    d = _keys(d, {"box", "plane", "name"}, where)
+    name = str(d.get("name", ""))
+    if ("box" in d) == ("plane" in d):
+        raise InputError(f"{where}: expected exactly one of 'box' or 'plane'")
+    if "box" in d:
+        b = _keys(d["box"], {"min", "max"}, f"{where}.box")
+        for k in ("min", "max"):
+            if k not in b:
+                raise InputError(f"{where}.box: missing '{k}' [x, y, z] (m)")
+        lo, hi = _vec(b["min"], 3, f"{where}.box.min"), _vec(b["max"], 3, f"{where}.box.max")
+        if np.any(hi <= lo):
+            raise InputError(f"{where}.box: max must exceed min on every axis, got min {lo.tolist()} "
+                             f"max {hi.tolist()}")
+        return Occluder("box", lo=lo, hi=hi, name=name)
+    pl = _keys(d["plane"], {"a", "b", "z"}, f"{where}.plane")
+    for k in ("a", "b", "z"):
+        if k not in pl:
+            raise InputError(f"{where}.plane: missing '{k}'")
+    a, b = _vec(pl["a"], 2, f"{where}.plane.a"), _vec(pl["b"], 2, f"{where}.plane.b")
+    z = _vec(pl["z"], 2, f"{where}.plane.z")
+    if np.linalg.norm(b - a) <= 0 or z[1] <= z[0]:
+        raise InputError(f"{where}.plane: needs a != b and z0 < z1")
+    return Occluder("plane", a=a, b=b, z=(float(z[0]), float(z[1])), name=name)
+
+
+def parse_scene(data: Any, source: str | Path = "<scene>", base: Path | None = None) -> Scene:
+    """Validate a scene mapping (see the module docstring). ``base``: folder for relative camera files."""
+    src = str(source)
+    d = _keys(data, _SCENE_KEYS, src)
+    if d.get("format", FORMAT_TAG) != FORMAT_TAG:
+        raise InputError(f"{src}: format: expected '{FORMAT_TAG}', got {d.get('format')!r}")
+    base = base if base is not None else (Path(source).parent if source != "<scene>" else Path("."))
+    fps = _num(d.get("fps", 10.0), f"{src}: fps", 0.0, strict_lo=True)
+    if ("duration" in d) == ("frames" in d):
+        raise InputError(f"{src}: give exactly one of 'duration' (s) or 'frames'")
+    if "frames" in d:
+        nf = d["frames"]
+        if isinstance(nf, bool) or not isinstance(nf, int) or nf <= 0:
+            raise InputError(f"{src}: frames: expected a positive integer, got {nf!r}")
+    else:
+        nf = int(round(_num(d["duration"], f"{src}: duration", 0.0, strict_lo=True) * fps))
+        nf = max(nf, 1)
+    cams_raw = d.get("cameras")
+    if not isinstance(cams_raw, list) or not cams_raw:
+        raise InputError(f"{src}: cameras: expected a non-empty list")
+    cameras, offsets = [], {}
+    for i, c in enumerate(cams_raw):
+        cam, off = _camera(c, f"{src}: cameras[{i}]", base)
+        if cam.name in offsets:
+            raise InputError(f"{src}: cameras[{i}]: duplicate camera name {cam.name!r}")
+        cameras.append(cam)
+        offsets[cam.name] = off
+    landmarks: dict[str, np.ndarray] = {}
+    for i, lm in enumerate(d.get("landmarks", []) or []):
+        w = f"{src}: landmarks[{i}]"
+        lm = _keys(lm, {"id", "x", "y"}, w)
+        if "id" not in lm:
+            raise InputError(f"{w}: missing 'id'")
+        landmarks[str(lm["id"])] = np.array([_num(lm.get("x"), f"{w}.x"), _num(lm.get("y"), f"{w}.y")])
+    people_raw = d.get("people", []) or []
+    if not isinstance(people_raw, list):
+        raise InputError(f"{src}: people: expected a list")
+    people = [_person(p, f"{src}: people[{i}]", landmarks) for i, p in enumerate(people_raw)]
+    ids = [p.id for p in people]
+    if len(set(ids)) != len(ids):
+        raise InputError(f"{src}: people: ids must be unique, got {ids}")
+    occ_raw = d.get("occluders", []) or []
+    if not isinstance(occ_raw, list):
+        raise InputError(f"{src}: occluders: expected a list")
+    occluders = [_occluder(o, f"{src}: occluders[{i}]") for i, o in enumerate(occ_raw)]
+    det = d.get("detector", {}) or {}
+    from occpos.simulate.detector import DetectorModel
+
+    DetectorModel.from_dict(det, f"{src}: detector")  # validate now: one error names the key
+    seed = d.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise InputError(f"{src}: seed: expected a non-negative integer, got {seed!r}")
+    fa = None
+    if d.get("floor_area") is not None:
+        v = _vec(d["floor_area"], 4, f"{src}: floor_area")
+        if v[2] <= v[0] or v[3] <= v[1]:
+            raise InputError(f"{src}: floor_area: expected [x0, y0, x1, y1] with x1 > x0, y1 > y0")
+        fa = tuple(float(x) for x in v)
+    return Scene(name=str(d.get("name") or (Path(src).stem if src != "<scene>" else "scene")), fps=fps,
+                 n_frames=nf, cameras=cameras, time_offsets=offsets, people=people, occluders=occluders,
+                 landmarks=landmarks, detector=dict(det), seed=int(seed), floor_area=fa,
+                 source=Path(src) if src != "<scene>" else None, raw=dict(d))
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read and validate a scene YAML file."""
+    import yaml
+
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read scene file ({exc.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = f":{mark.line + 1}" if mark is not None else ""
+        raise InputError(f"{path}{line}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+    return parse_scene(data, path, path.parent)
