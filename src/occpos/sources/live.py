@@ -1,0 +1,244 @@
+"""Live sources: webcams (device index) and network streams (``rtsp://``, ``rtsps://``, ``http(s)://`` URLs).
+
+Source specs: ``0`` (or the string ``"0"``) = first webcam (V4L2 on Linux); ``rtsp://[user:pass@]host[:port]/path``;
+``http://host:port/stream.mjpg`` (MJPEG or any stream FFmpeg reads). Credentials never appear in names, logs or
+error messages.
+
+Behaviour (chosen for machine-safety users: a camera that drops out must come back without a restart, and an
+outage must be visible):
+
+* frames are stamped with the capture wall clock (``time.time()``) as they are read; the queue drops the OLDEST
+  frame when the consumer falls behind (``stats.dropped``), keeping latency at most ``queue_size`` frames;
+* the FIRST connection must succeed: a wrong URL, refused connection, unknown host or a stream that yields no
+  decodable frame within ``open_timeout`` raises :class:`~occpos.errors.SourceError` (exit 4) at once;
+* after a loss (read failure, or no frame for ``read_timeout`` seconds) the stream is reopened with exponential
+  backoff (``reconnect_min`` doubling up to ``reconnect_max`` seconds). Each loss and each reconnection is logged
+  (logger ``occpos.sources``, WARNING) with the gap; ``stats.reconnects`` and ``stats.gap_s`` count them and frame
+  indices keep increasing (the gap shows in ``Frame.time``, not in ``Frame.index``);
+* by default it retries FOREVER (``max_downtime=None``): a safety system should recover when the camera returns,
+  and the outage is visible to the consumer through ``stats.connected`` and the missing frames. With
+  ``max_downtime`` set, a stream down longer than that ends the iteration with a SourceError (so a supervisor
+  can raise an alarm and exit 4); ``reconnect=False`` ends the iteration cleanly at the first loss;
+* a stream whose resolution changes across a reconnection raises SourceError (the calibration no longer holds).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import socket
+import time
+from urllib.parse import urlsplit
+
+import numpy as np
+
+from occpos.errors import SourceError
+from occpos.sources.base import FrameSource, log, wall_clock
+
+URL_SCHEMES = ("rtsp", "rtsps", "rtmp", "http", "https")
+_FFMPEG_OPTIONS_ENV = "OPENCV_FFMPEG_CAPTURE_OPTIONS"
+
+
+def is_url(spec: str) -> bool:
+    return re.match(r"^[a-zA-Z][a-zA-Z0-9+.-]*://", spec) is not None
+
+
+def redact(url: str) -> str:
+    """The URL without ``user:password@`` (for names, logs and error messages)."""
+    return re.sub(r"^([a-zA-Z][a-zA-Z0-9+.-]*://)[^/@]*@", r"\1", url)
+
+
+_OUR_OPTIONS: list[str] = []  # the value this module last put in the environment (so the user's own wins)
+
+
+def _set_ffmpeg_options(rtsp_transport: str, probe_s: float) -> None:
+    """OpenCV reads FFmpeg options from an environment variable at open time; a user-set value wins.
+
+    ``analyzeduration`` (microseconds) bounds FFmpeg's stream probing: its 5 s default made each RTSP (re)connect
+    take ~2.0 s here; 0.5 s gives ~0.7 s (measured on the test RTSP server, 320x240 H.264).
+    """
+    current = os.environ.get(_FFMPEG_OPTIONS_ENV)
+    if current is not None and current not in _OUR_OPTIONS:
+        return
+    opts = [f"analyzeduration;{int(probe_s * 1e6)}"]
+    if rtsp_transport:
+        opts.insert(0, f"rtsp_transport;{rtsp_transport}")
+    value = "|".join(opts)
+    os.environ[_FFMPEG_OPTIONS_ENV] = value
+    _OUR_OPTIONS.append(value)
+
+
+def open_stream_capture(url: str, open_timeout: float, read_timeout: float, rtsp_transport: str = "tcp",
+                        probe_s: float = 0.5):
+    """A ``cv2.VideoCapture`` of ``url`` with FFmpeg and explicit timeouts (s), or None when it cannot open."""
+    import cv2
+
+    _set_ffmpeg_options(rtsp_transport, probe_s)
+    params = [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, int(open_timeout * 1000),
+              cv2.CAP_PROP_READ_TIMEOUT_MSEC, int(read_timeout * 1000)]
+    cap = cv2.VideoCapture(url, cv2.CAP_FFMPEG, params)
+    if not cap.isOpened():
+        cap.release()
+        return None
+    return cap
+
+
+def diagnose_url(url: str, timeout: float = 2.0) -> str:
+    """Why a URL may not open, in a few words (DNS, TCP connect), for the error message."""
+    parts = urlsplit(url)
+    host = parts.hostname
+    if not host:
+        return "no host in the URL"
+    default_ports = {"rtsp": 554, "rtsps": 322, "rtmp": 1935, "http": 80, "https": 443}
+    try:
+        port = parts.port or default_ports.get(parts.scheme.lower(), 80)
+    except ValueError:
+        return "invalid port in the URL"
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            pass
+    except socket.gaierror:
+        return f"unknown host '{host}'"
+    except ConnectionRefusedError:
+        return f"connection refused by {host}:{port} (no server listening)"
+    except TimeoutError:
+        return f"no answer from {host}:{port} within {timeout:g} s"
+    except OSError as exc:
+        return f"cannot reach {host}:{port} ({exc.strerror or exc})"
+    return f"{host}:{port} accepts connections but the stream did not open (wrong path, codec or credentials?)"
+
+
+class LiveSource(FrameSource):
+    """A webcam or network stream with wall-clock timestamps, drop-oldest queue and reconnection."""
+
+    def __init__(self, spec: str | int, *, queue_size: int = 8, fps: float | None = None, reconnect: bool = True,
+                 max_downtime: float | None = None, reconnect_min: float = 0.5, reconnect_max: float = 10.0,
+                 open_timeout: float = 10.0, read_timeout: float = 5.0, rtsp_transport: str = "tcp",
+                 drop_oldest: bool = True, name: str | None = None, capture=None) -> None:
+        super().__init__(queue_size)
+        self.live = bool(drop_oldest)  # False: never drop (block the reader), e.g. to record every frame
+        self.spec = spec
+        self.reconnect = reconnect
+        if max_downtime is not None and not max_downtime > 0:
+            raise SourceError(f"max_downtime: expected a positive number of seconds or None, got {max_downtime}")
+        if not (0 < reconnect_min <= reconnect_max):
+            raise SourceError(f"reconnect_min/reconnect_max: expected 0 < min <= max seconds, got "
+                              f"{reconnect_min}/{reconnect_max}")
+        self.max_downtime = max_downtime
+        self.reconnect_min, self.reconnect_max = float(reconnect_min), float(reconnect_max)
+        self.open_timeout, self.read_timeout = float(open_timeout), float(read_timeout)
+        self.rtsp_transport = rtsp_transport
+        self._requested_fps = fps
+        self.name = name or (f"webcam{spec}" if isinstance(spec, int) else redact(str(spec)))
+        self.frame_count = None
+        cap = capture if capture is not None else self._open_capture()
+        if cap is None:
+            raise SourceError(self._open_failure())
+        ok, first = cap.read()
+        if not ok or first is None:
+            cap.release()
+            raise SourceError(f"{self.name}: connected but no frame could be decoded within {self.read_timeout:g} s "
+                              "(unsupported codec, no video track, or the stream is stalled)")
+        self._cap = cap
+        self._pending: np.ndarray | None = self._to_bgr(first)
+        self.size = (int(first.shape[1]), int(first.shape[0]))
+        self.fps = self._read_fps(cap)
+        self._last_frame = time.monotonic()
+        self._start()
+
+    # -- opening ------------------------------------------------------------------------------------------
+    def _open_capture(self):
+        import cv2
+
+        if isinstance(self.spec, int):
+            cap = cv2.VideoCapture(self.spec)
+            if not cap.isOpened():
+                cap.release()
+                return None
+            if self._requested_fps:
+                cap.set(cv2.CAP_PROP_FPS, float(self._requested_fps))
+            return cap
+        return open_stream_capture(str(self.spec), self.open_timeout, self.read_timeout, self.rtsp_transport)
+
+    def _open_failure(self) -> str:
+        if isinstance(self.spec, int):
+            return f"{self.name}: cannot open webcam {self.spec} (no such device, no permission, or it is in use)"
+        return f"{self.name}: cannot open the stream: {diagnose_url(str(self.spec))}"
+
+    def _read_fps(self, cap) -> float | None:
+        import cv2
+
+        fps = cap.get(cv2.CAP_PROP_FPS)
+        if 0 < fps < 1000:
+            return float(fps)
+        return float(self._requested_fps) if self._requested_fps else None
+
+    @staticmethod
+    def _to_bgr(image: np.ndarray) -> np.ndarray:
+        import cv2
+
+        return cv2.cvtColor(image, cv2.COLOR_GRAY2BGR) if image.ndim == 2 else image
+
+    # -- capture thread -----------------------------------------------------------------------------------
+    def _next(self) -> tuple[np.ndarray, float] | None:
+        while not self._stop.is_set():
+            if self._cap is None and not self._reconnect():
+                return None
+            if self._pending is not None:
+                image, self._pending = self._pending, None
+                self._last_frame = time.monotonic()
+                return image, wall_clock()
+            ok, image = self._cap.read()
+            if ok and image is not None:
+                self._last_frame = time.monotonic()
+                return self._to_bgr(image), wall_clock()
+            self._cap.release()
+            self._cap = None
+            self.stats.connected = False
+            if not self.reconnect:
+                log.warning("%s: stream ended or lost after frame %d; not reconnecting (reconnect off)",
+                            self.name, self._index - 1)
+                return None
+            log.warning("%s: stream lost after frame %d; reconnecting", self.name, self._index - 1)
+        return None
+
+    def _reconnect(self) -> bool:
+        """Reopen with exponential backoff until a frame arrives (True), close() (False) or max_downtime."""
+        delay, attempt = self.reconnect_min, 0
+        while not self._stop.is_set():
+            down = time.monotonic() - self._last_frame
+            if self.max_downtime is not None and down >= self.max_downtime:
+                raise SourceError(f"{self.name}: no frames for {down:.1f} s (max_downtime {self.max_downtime:g} s, "
+                                  f"{attempt} reconnection attempts); giving up")
+            attempt += 1
+            cap = self._open_capture()
+            if cap is not None:
+                ok, image = cap.read()
+                if ok and image is not None:
+                    size = (int(image.shape[1]), int(image.shape[0]))
+                    if size != self.size:
+                        cap.release()
+                        raise SourceError(f"{self.name}: resolution changed from {self.size[0]}x{self.size[1]} to "
+                                          f"{size[0]}x{size[1]} after reconnecting; the calibration no longer "
+                                          "matches")
+                    gap = time.monotonic() - self._last_frame
+                    self.stats.reconnects += 1
+                    self.stats.gap_s += gap
+                    self.stats.connected = True
+                    log.warning("%s: reconnected after %.2f s without frames (attempt %d)", self.name, gap, attempt)
+                    self._cap, self._pending = cap, self._to_bgr(image)
+                    return True
+                cap.release()
+            wait = delay
+            if self.max_downtime is not None:
+                wait = max(0.0, min(wait, self.max_downtime - (time.monotonic() - self._last_frame)))
+            log.info("%s: reconnection attempt %d failed; next in %.2f s", self.name, attempt, wait)
+            if self._stop.wait(wait):
+                return False
+            delay = min(2.0 * delay, self.reconnect_max)
+        return False
+
+    def _release(self) -> None:
+        if self._cap is not None:
+            self._cap.release()
+            self._cap = None
