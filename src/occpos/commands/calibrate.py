@@ -1,9 +1,84 @@
-"""Commands of this stage (being built; see the issue tracker)."""
+"""``occpos calibrate intrinsics | extrinsics | pick``: camera calibration from a chessboard and floor landmarks."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
+
+calibrate_app = typer.Typer(help="Camera calibration: intrinsics from a chessboard, extrinsics from floor "
+                            "landmarks, and a click tool for the landmark pixels.", no_args_is_help=True)
+
+
+def _sidecar(out: Path, suffix: str) -> Path:
+    return out.with_name(f"{out.stem}.{suffix}.json")
+
+
+@calibrate_app.command("intrinsics")
+def intrinsics(
+    images: list[str] = typer.Argument(..., metavar="IMAGES...",
+                                       help="Board images: files, globs (quote them), folders or videos."),
+    board: str = typer.Option(..., "--board", help="Board size in INNER corners, COLSxROWS (a board of 10x7 "
+                              "squares is 9x6)."),
+    square: float = typer.Option(..., "--square", help="Square edge length in metres (25 mm = 0.025)."),
+    out: Path = typer.Option(..., "-o", "--output", help="Camera file to write (.yaml occpos; intrinsics only)."),
+    every: int = typer.Option(10, "--every", min=1, help="Videos: take every Nth frame (frames)."),
+    fix_aspect_ratio: bool = typer.Option(False, "--fix-aspect-ratio", help="Keep fx/fy fixed at 1 (square "
+                                          "pixels)."),
+    zero_tangent: bool = typer.Option(False, "--zero-tangent", help="Fix p1 = p2 = 0."),
+    fix_k3: bool = typer.Option(False, "--fix-k3", help="Fix k3 = 0 (lenses with little distortion)."),
+    rational: bool = typer.Option(False, "--rational", help="8-coefficient rational model (wide-angle lenses)."),
+    detector: str = typer.Option("auto", "--detector", help="Corner detector: auto (classic, SB fallback), "
+                                 "classic (findChessboardCorners + cornerSubPix) or sb (findChessboardCornersSB)."),
+    subpix: int = typer.Option(11, "--subpix", min=0, help="cornerSubPix half window in pixels (11 = a 23x23 "
+                               "window, as in OpenCV's sample; 0 = off)."),
+    reject: bool = typer.Option(True, "--reject/--no-reject", help="Drop outlier images (error far above the "
+                                "median) and recalibrate."),
+    reject_factor: float = typer.Option(3.0, "--reject-factor", help="Outlier: error > factor x median error "
+                                        "(and > median + 0.3 px)."),
+    max_views: int = typer.Option(80, "--max-views", min=3, help="Videos: keep at most this many views "
+                                  "(evenly spread; frames)."),
+    name: str = typer.Option(None, "--name", help="Camera name (default: output file stem)."),
+    report: Path = typer.Option(None, "--report", help="JSON report path (default: OUT stem + "
+                                ".intrinsics.json)."),
+    debug: Path = typer.Option(None, "--debug", help="Folder for debug images (corners, reprojections, "
+                               "coverage)."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display."),
+) -> None:
+    """Calibrate K and lens distortion (pixels) from chessboard images or videos (square size in metres)."""
+    from occpos.camera.board import parse_board
+    from occpos.camera.intrinsics import CalibOptions, calibrate_intrinsics, write_debug_images, write_json
+
+    b = parse_board(board, square)
+    opts = CalibOptions(every=every, detector=detector, subpix_half=subpix, fix_aspect_ratio=fix_aspect_ratio,
+                        zero_tangent=zero_tangent, fix_k3=fix_k3, rational=rational, reject=reject,
+                        reject_factor=reject_factor, max_views=max_views)
+    res = calibrate_intrinsics(images, b, opts, name=name or out.stem, keep_images=debug is not None,
+                               progress=not quiet)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    res.camera.save(out)
+    rep_path = report or _sidecar(out, "intrinsics")
+    write_json(rep_path, res.report)
+    if debug is not None:
+        write_debug_images(res, b, debug)
+    r = res.report
+    K = res.camera.K
+    s = r["std"]
+    typer.echo(f"{r['n_used']} views used, {r['n_dropped']} dropped, {r['n_skipped']} skipped, "
+               f"{r['frames_read']} frames read; RMS {r['rms_px']:.4f} px")
+    typer.echo(f"fx={K[0, 0]:.3f} (+-{s.get('fx', 0):.3f}) fy={K[1, 1]:.3f} (+-{s.get('fy', 0):.3f}) "
+               f"cx={K[0, 2]:.3f} (+-{s.get('cx', 0):.3f}) cy={K[1, 2]:.3f} (+-{s.get('cy', 0):.3f}) px")
+    typer.echo("dist=[" + ", ".join(f"{v:.5f}" for v in res.camera.dist) + "]")
+    typer.echo(f"coverage: {r['coverage']['cells']:.0%} of image cells, {r['coverage']['border']:.0%} of border "
+               "cells")
+    for v in r["views"]:
+        if v["status"] != "used":
+            typer.echo(f"  {v['status']}: {v['label']}: {v['reason']}")
+    for w in res.warnings:
+        typer.echo(f"warning: {w}", err=True)
+    typer.echo(f"wrote {out} and {rep_path}" + (f"; debug images in {debug}" if debug else ""))
 
 
 def register(app: typer.Typer) -> None:
-    """Add this stage's commands to the app (none yet)."""
+    """Add ``occpos calibrate`` with its sub-commands."""
+    app.add_typer(calibrate_app, name="calibrate")

@@ -1,0 +1,193 @@
+"""Intrinsic calibration: the real OpenCV chessboard set, a synthetic board video, and bad inputs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from conftest import shared_path
+from occpos.camera.model import Camera
+from occpos.cli import main
+
+# Synthetic camera for the rendered video: 640x480, a mild barrel lens (values chosen here).
+SYN_SIZE = (640, 480)
+SYN_K = np.array([[610.0, 0, 331.5], [0, 606.0, 236.0], [0, 0, 1]])
+SYN_DIST = np.array([-0.28, 0.09, 0.0008, -0.0005, 0.0])
+BOARD = (9, 6)      # inner corners
+SQUARE = 0.03       # m
+
+
+def _board_texture(px_per_square: int = 40) -> tuple[np.ndarray, float]:
+    """(H, W) uint8 chessboard of (cols+1) x (rows+1) squares plus a one-square white margin."""
+    nx, ny = BOARD[0] + 1, BOARD[1] + 1
+    sq = px_per_square
+    tex = np.full(((ny + 2) * sq, (nx + 2) * sq), 255, np.uint8)
+    for j in range(ny):
+        for i in range(nx):
+            if (i + j) % 2 == 0:
+                tex[(j + 1) * sq:(j + 2) * sq, (i + 1) * sq:(i + 2) * sq] = 0
+    return tex, sq
+
+
+def _poses(n: int, rng: np.random.Generator) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Random board poses (rvec, tvec) whose 4 outer board corners all project inside the image."""
+    w, h = SYN_SIZE
+    bw, bh = (BOARD[0] + 1) * SQUARE, (BOARD[1] + 1) * SQUARE
+    outer = np.array([[-SQUARE, -SQUARE, 0], [bw, -SQUARE, 0], [bw, bh, 0], [-SQUARE, bh, 0]], float)
+    poses = []
+    while len(poses) < n:
+        ang = np.radians(rng.uniform(-35, 35, 3) * np.array([1, 1, 0.5]))
+        R = cv2.Rodrigues(ang)[0]
+        dist = rng.uniform(0.45, 0.9)
+        centre = np.array([bw / 2, bh / 2, 0])
+        # put the board centre on a random ray through the image (biased to cover the edges)
+        px = rng.uniform(0.1, 0.9) * w, rng.uniform(0.1, 0.9) * h
+        ray = np.linalg.solve(SYN_K, [px[0], px[1], 1.0])
+        t = ray / np.linalg.norm(ray) * dist - R @ centre
+        rvec = cv2.Rodrigues(R)[0].ravel()
+        uv, _ = cv2.projectPoints(outer, rvec, t, SYN_K, SYN_DIST)
+        uv = uv.reshape(-1, 2)
+        if np.all((uv > 5) & (uv < np.array([w - 5, h - 5]))) and np.all((outer @ R.T + t)[:, 2] > 0.1):
+            poses.append((rvec, t))
+    return poses
+
+
+def render_board_video(path: Path, n_views: int = 24, seed: int = 0, blur_sigma: float = 0.7,
+                       noise: float = 2.0, n_dup: int = 4, n_smear: int = 3) -> list:
+    """Write an MJPG .avi of a board seen by the synthetic camera; returns the poses (one per distinct view).
+
+    Each distinct pose is followed by ``n_dup`` frames with the same pose (a held-still board: near-duplicates),
+    and ``n_smear`` views are motion-blurred along x (blurred boards). Pixel noise sigma ``noise`` grey levels.
+    """
+    rng = np.random.default_rng(seed)
+    w, h = SYN_SIZE
+    tex, sq = _board_texture()
+    # normalised undistorted coordinates of every output pixel (fixed lens: computed once)
+    uu, vv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    und = cv2.undistortPoints(np.stack([uu.ravel(), vv.ravel()], 1).reshape(-1, 1, 2), SYN_K, SYN_DIST,
+                              criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-10))
+    xn = np.c_[und.reshape(-1, 2), np.ones(w * h)]  # (HW, 3)
+    poses = _poses(n_views, rng)
+    smear = set(rng.choice(n_views, n_smear, replace=False).tolist()) if n_smear else set()
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (w, h))
+    assert writer.isOpened()
+    # board-plane metres -> texture pixels: corner (0,0) is at texture (2 sq, 2 sq) minus half a pixel
+    for k, (rvec, t) in enumerate(poses):
+        R = cv2.Rodrigues(rvec)[0]
+        H = np.c_[R[:, 0], R[:, 1], t]                # board (X, Y, 1) -> normalised camera ray
+        bp = xn @ np.linalg.inv(H).T                   # (HW, 3) board plane homogeneous
+        X, Y = bp[:, 0] / bp[:, 2], bp[:, 1] / bp[:, 2]
+        mx = (X / SQUARE * sq + 2 * sq - 0.5).reshape(h, w).astype(np.float32)
+        my = (Y / SQUARE * sq + 2 * sq - 0.5).reshape(h, w).astype(np.float32)
+        img = cv2.remap(tex, mx, my, cv2.INTER_LINEAR,
+                        borderMode=cv2.BORDER_CONSTANT, borderValue=170).astype(np.float64)
+        img = cv2.GaussianBlur(img, (0, 0), blur_sigma)
+        if k in smear:
+            kern = np.ones((1, 21)) / 21.0
+            img = cv2.filter2D(img, -1, kern)
+        for _ in range(1 + n_dup):
+            frame = np.clip(img + rng.normal(0, noise, img.shape), 0, 255).astype(np.uint8)
+            writer.write(cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR))
+    writer.release()
+    return poses
+
+
+@pytest.fixture(scope="module")
+def board_video(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("video") / "board.avi"
+    render_board_video(path)
+    return path
+
+
+def test_synthetic_video_recovers_K(board_video, tmp_path):
+    out = tmp_path / "syn.yaml"
+    rc = main(["calibrate", "intrinsics", str(board_video), "--board", "9x6", "--square", str(SQUARE),
+               "--every", "1", "-o", str(out), "-q"])
+    assert rc == 0
+    cam = Camera.load(out)
+    assert cam.image_size == SYN_SIZE
+    assert not cam.has_pose
+    err = np.abs(cam.K - SYN_K)
+    assert err[0, 0] < 1.5 and err[1, 1] < 1.5, cam.K   # px (measured ~0.3)
+    assert err[0, 2] < 1.5 and err[1, 2] < 1.5, cam.K
+    # distortion: compare the displacement it causes at the image corners rather than raw coefficients
+    corners = np.array([[0, 0], [639, 0], [639, 479], [0, 479]], float)
+    def und(K, d):
+        return cv2.undistortPoints(corners.reshape(-1, 1, 2), K, d, P=SYN_K).reshape(-1, 2)
+    assert np.abs(und(cam.K, cam.dist) - und(SYN_K, SYN_DIST)).max() < 2.0
+    rep = json.loads((tmp_path / "syn.intrinsics.json").read_text())
+    reasons = [v["reason"] for v in rep["views"] if v["status"] == "skipped"]
+    assert sum("duplicate" in r for r in reasons) >= 24 * 4 - 8   # held-still frames skipped
+    assert sum("blurred" in r for r in reasons) >= 2              # 3 motion-smeared views rendered
+    assert rep["n_used"] <= 24 and rep["rms_px"] < 0.5
+
+
+def test_real_chessboard_matches_opencv_reference(tmp_path):
+    """OpenCV's sample procedure (classic + 23x23 cornerSubPix, all 13 views) reproduces left_intrinsics.yml."""
+    data = shared_path("opencv-chessboard")
+    ref = cv2.FileStorage(str(data / "left_intrinsics.yml"), cv2.FILE_STORAGE_READ)
+    Kref = ref.getNode("camera_matrix").mat()
+    ref.release()
+    out = tmp_path / "left.yaml"
+    rc = main(["calibrate", "intrinsics", str(data / "left*.jpg"), "--board", "9x6", "--square", "0.025",
+               "--fix-aspect-ratio", "--no-reject", "-o", str(out), "-q"])
+    assert rc == 0
+    K = Camera.load(out).K
+    assert abs(K[0, 0] - Kref[0, 0]) < 1.0 and abs(K[1, 1] - Kref[1, 1]) < 1.0
+    assert abs(K[0, 2] - Kref[0, 2]) < 1.0 and abs(K[1, 2] - Kref[1, 2]) < 1.0
+
+
+def test_real_chessboard_default_drops_outlier_and_writes_report(tmp_path):
+    data = shared_path("opencv-chessboard")
+    out = tmp_path / "left.yaml"
+    dbg = tmp_path / "dbg"
+    rc = main(["calibrate", "intrinsics", str(data), "--board", "9x6", "--square", "0.025",
+               "--fix-aspect-ratio", "-o", str(out), "--debug", str(dbg), "-q"])
+    assert rc == 0
+    rep = json.loads((tmp_path / "left.intrinsics.json").read_text())
+    dropped = [v for v in rep["views"] if v["status"] == "dropped"]
+    used = [v["error_px"] for v in rep["views"] if v["status"] == "used"]
+    assert dropped and all(d["error_px"] > 3 * np.median(used) for d in dropped)
+    assert rep["n_used"] + rep["n_dropped"] == 13
+    cam = Camera.load(out)
+    assert cam.calibration["intrinsics"]["n_views"] == rep["n_used"]
+    assert abs(cam.K[0, 0] - 536.0) < 5  # plausible (reference 535.9 includes the outlier view)
+    assert (dbg / "coverage.png").is_file() and len(list(dbg.glob("left*.jpg"))) == 13
+
+
+def test_no_board_found_names_inner_corners(tmp_path, capsys):
+    data = shared_path("opencv-chessboard")
+    rc = main(["calibrate", "intrinsics", str(data / "left01.jpg"), str(data / "left02.jpg"),
+               str(data / "left03.jpg"), "--board", "10x7", "--square", "0.025", "-o", str(tmp_path / "x.yaml"),
+               "-q"])
+    assert rc == 5
+    err = capsys.readouterr().err
+    assert "INNER corners" in err and "0 of 3" in err and "\n" not in err.strip()
+
+
+@pytest.mark.parametrize("args, code, text", [
+    (["--board", "9by6", "--square", "0.025"], 3, "COLSxROWS"),
+    (["--board", "9x6", "--square", "25"], 3, "metres"),
+])
+def test_bad_board_options(tmp_path, capsys, args, code, text):
+    img = tmp_path / "a.png"
+    cv2.imwrite(str(img), np.zeros((48, 64), np.uint8))
+    rc = main(["calibrate", "intrinsics", str(img), *args, "-o", str(tmp_path / "x.yaml"), "-q"])
+    assert rc == code
+    assert text in capsys.readouterr().err
+
+
+def test_missing_and_mixed_size_inputs(tmp_path, capsys):
+    rc = main(["calibrate", "intrinsics", str(tmp_path / "nope*.png"), "--board", "9x6", "--square", "0.02",
+               "-o", str(tmp_path / "x.yaml"), "-q"])
+    assert rc == 3 and "glob matches no files" in capsys.readouterr().err
+    cv2.imwrite(str(tmp_path / "a.png"), np.zeros((48, 64), np.uint8))
+    cv2.imwrite(str(tmp_path / "b.png"), np.zeros((40, 64), np.uint8))
+    rc = main(["calibrate", "intrinsics", str(tmp_path), "--board", "9x6", "--square", "0.02",
+               "-o", str(tmp_path / "x.yaml"), "-q"])
+    err = capsys.readouterr().err
+    assert rc == 3 and "b.png" in err and "64x40" in err and "64x48" in err
