@@ -1,0 +1,44 @@
+# occpos body model (occpos-body/1): one entry per COCO-17 keypoint.
+#   ratio:  height of the keypoint above the feet / the person's height (standing upright)
+#   bias:   [x, y] floor-plane bias in metres subtracted from the keypoint's floor point (thesis eq. 4.7)
+#   sigma:  horizontal scatter (m, per axis) of the keypoint around the person's position: posture, orientation,
+#           gait. Used in the estimate's covariance (with pixel noise and height uncertainty).
+#   weight: relative weight in the position estimate (0 = not used: elbows and wrists move without the person)
+# Edit freely, or learn it from a recording on known positions: `occpos body fit` (fits ratio, bias, sigma, weight).
+#
+# Sources of the default ratios. Thesis (seed 001) Table 4.2 = measured heights of 6 men (mean height 186.7 cm);
+# its Table 4.3 lists ratios that do not follow from Table 4.2 for hips, knees, ankles (GUIDE section 3): the
+# per-person ratios of Table 4.2 give eyes 0.9411 +- 0.0045, ears 0.9152 +- 0.0138, shoulders 0.8142 +- 0.0086,
+# hips 0.5312 +- 0.0113, knees 0.3143 +- 0.0067, ankles 0.1071 +- 0.0062 (mean +- sample std, computed here).
+# Textbook anthropometry (Drillis & Contini, as tabulated by Winter, via the GUIDE): ankle joint 0.039, knee 0.285,
+# hip 0.530, shoulder 0.818, eye ~0.936, chin 0.870, elbow 0.630, wrist 0.485.
+# Decision: Table 4.2 where it agrees with anthropometry (eyes, shoulders, hips) or is the only source (ears,
+# knees: COCO annotators click the visible knee centre, above the joint line); anthropometry for the ankle (the
+# thesis' 20 cm is far above the ankle joint that COCO-trained models place; footwear adds ~1-3 cm: fit it);
+# nose midway between eye and chin (not measured anywhere: an assumption).
+#
+# Default sigmas are an engineering prior, not measurements: half the horizontal offset of the keypoint from the
+# body's vertical axis (orientation unknown -> offset / sqrt(2) per axis) plus gait sway for the legs:
+# nose ~0.10 m in front of the axis, ears ~0.08 m to the side, shoulder joints ~0.18 m, hip joints ~0.09 m,
+# knees/ankles ~0.09 m to the side plus +-0.15/0.3 m along the stride while walking.
+# Default weights = (0.05 m / sigma)^2 (relative inverse prior variance, 0.05 m = the eyes' sigma); elbows and
+# wrists 0. Biases default 0 (they depend on the camera and pose model: fit them, thesis sec. 4.7).
+format: occpos-body/1
+keypoints:
+  nose:           {ratio: 0.905, bias: [0.0, 0.0], sigma: 0.07, weight: 0.510}   # (0.941 + 0.870) / 2
+  left_eye:       {ratio: 0.941, bias: [0.0, 0.0], sigma: 0.05, weight: 1.000}   # Table 4.2
+  right_eye:      {ratio: 0.941, bias: [0.0, 0.0], sigma: 0.05, weight: 1.000}   # Table 4.2
+  left_ear:       {ratio: 0.915, bias: [0.0, 0.0], sigma: 0.06, weight: 0.694}   # Table 4.2
+  right_ear:      {ratio: 0.915, bias: [0.0, 0.0], sigma: 0.06, weight: 0.694}   # Table 4.2
+  left_shoulder:  {ratio: 0.814, bias: [0.0, 0.0], sigma: 0.13, weight: 0.148}   # Table 4.2 (Winter 0.818)
+  right_shoulder: {ratio: 0.814, bias: [0.0, 0.0], sigma: 0.13, weight: 0.148}   # Table 4.2 (Winter 0.818)
+  left_elbow:     {ratio: 0.630, bias: [0.0, 0.0], sigma: 0.20, weight: 0.0}     # Winter; not used
+  right_elbow:    {ratio: 0.630, bias: [0.0, 0.0], sigma: 0.20, weight: 0.0}     # Winter; not used
+  left_wrist:     {ratio: 0.485, bias: [0.0, 0.0], sigma: 0.25, weight: 0.0}     # Winter; not used
+  right_wrist:    {ratio: 0.485, bias: [0.0, 0.0], sigma: 0.25, weight: 0.0}     # Winter; not used
+  left_hip:       {ratio: 0.531, bias: [0.0, 0.0], sigma: 0.06, weight: 0.694}   # Table 4.2 = Winter 0.530
+  right_hip:      {ratio: 0.531, bias: [0.0, 0.0], sigma: 0.06, weight: 0.694}   # Table 4.2 = Winter 0.530
+  left_knee:      {ratio: 0.314, bias: [0.0, 0.0], sigma: 0.10, weight: 0.250}   # Table 4.2 (Winter 0.285)
+  right_knee:     {ratio: 0.314, bias: [0.0, 0.0], sigma: 0.10, weight: 0.250}   # Table 4.2 (Winter 0.285)
+  left_ankle:     {ratio: 0.039, bias: [0.0, 0.0], sigma: 0.15, weight: 0.111}   # Winter (Table 4.2: 0.107)
+  right_ankle:    {ratio: 0.039, bias: [0.0, 0.0], sigma: 0.15, weight: 0.111}   # Winter (Table 4.2: 0.107)

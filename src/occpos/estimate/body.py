@@ -1,0 +1,221 @@
+"""The body model: per COCO-17 keypoint, its height ratio, floor-plane bias, horizontal scatter and weight.
+
+File format ``occpos-body/1`` (YAML; the shipped default ``src/occpos/data/body_default.yaml`` documents the
+source of every number)::
+
+    format: occpos-body/1
+    keypoints:
+      nose: {ratio: 0.905, bias: [0.0, 0.0], sigma: 0.07, weight: 0.51}
+      ...                               # all 17 COCO-17 names
+    fit: {...}                          # optional metadata written by `occpos body fit`
+
+``ratio`` is the keypoint's height above the feet divided by the person's height (thesis sec. 4.5, eq. 4.3),
+``bias`` the floor-plane bias in metres subtracted from the keypoint's floor point (thesis eq. 4.7), ``sigma`` the
+keypoint's horizontal scatter around the person's position in metres (posture, orientation, gait; enters the
+covariance) and ``weight`` its relative weight in the position (0 = not used: elbows and wrists).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from occpos.errors import InputError
+from occpos.pose.schema import COCO17, INDEX, NUM_KEYPOINTS
+
+FORMAT_TAG = "occpos-body/1"
+DEFAULT_PATH = Path(__file__).resolve().parents[1] / "data" / "body_default.yaml"
+_ENTRY_KEYS = {"ratio", "bias", "sigma", "weight"}
+
+# keypoint groups (COCO-17 indices)
+HEAD = np.array([INDEX[n] for n in ("nose", "left_eye", "right_eye", "left_ear", "right_ear")])
+EYES_EARS = np.array([INDEX[n] for n in ("left_eye", "right_eye", "left_ear", "right_ear")])
+SHOULDERS = np.array([INDEX["left_shoulder"], INDEX["right_shoulder"]])
+HIPS = np.array([INDEX["left_hip"], INDEX["right_hip"]])
+KNEES = np.array([INDEX["left_knee"], INDEX["right_knee"]])
+ANKLES = np.array([INDEX["left_ankle"], INDEX["right_ankle"]])
+ARMS = np.array([INDEX[n] for n in ("left_elbow", "right_elbow", "left_wrist", "right_wrist")])
+LOWER_BODY = np.concatenate([HIPS, KNEES, ANKLES])
+
+
+@dataclass
+class BodyModel:
+    """Per COCO-17 keypoint body proportions and estimation parameters.
+
+    Attributes:
+        ratios: (17,) height above the feet / person height.
+        biases: (17, 2) floor-plane bias in metres (thesis eq. 4.7), subtracted from floor points.
+        weights: (17,) relative weight (0 = not used for position: elbows, wrists).
+        sigmas: (17,) horizontal scatter of each keypoint around the person's position (m, per axis).
+        meta: free-form metadata (fit report, source file).
+    """
+
+    ratios: np.ndarray
+    biases: np.ndarray
+    weights: np.ndarray
+    sigmas: np.ndarray = field(default_factory=lambda: np.full(NUM_KEYPOINTS, 0.05))
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.ratios = np.asarray(self.ratios, dtype=np.float64).reshape(NUM_KEYPOINTS)
+        self.biases = np.asarray(self.biases, dtype=np.float64).reshape(NUM_KEYPOINTS, 2)
+        self.weights = np.asarray(self.weights, dtype=np.float64).reshape(NUM_KEYPOINTS)
+        self.sigmas = np.asarray(self.sigmas, dtype=np.float64).reshape(NUM_KEYPOINTS)
+
+    @property
+    def used(self) -> np.ndarray:
+        """(17,) bool: keypoints that contribute to the position (weight > 0)."""
+        return self.weights > 0
+
+    def heights(self, person_height: float) -> np.ndarray:
+        """(17,) keypoint heights above the feet in metres for a person of ``person_height`` metres."""
+        return self.ratios * float(person_height)
+
+    def keypoints_3d(self, xy: np.ndarray, person_height: float, z: float = 0.0,
+                     offsets: np.ndarray | None = None) -> np.ndarray:
+        """(17, 3) world points (m) of the model standing upright at floor ``xy`` (feet at height ``z``): each
+        keypoint at ``xy + bias_i (+ offsets_i)`` and height ``z + ratio_i * person_height`` — the inverse of
+        the estimator's model (used for synthetic data and overlays)."""
+        pts = np.empty((NUM_KEYPOINTS, 3))
+        pts[:, :2] = np.asarray(xy, dtype=np.float64).reshape(1, 2) + self.biases
+        if offsets is not None:
+            pts[:, :2] += np.asarray(offsets, dtype=np.float64).reshape(NUM_KEYPOINTS, 2)
+        pts[:, 2] = z + self.ratios * float(person_height)
+        return pts
+
+    def copy(self, **changes: Any) -> BodyModel:
+        out = replace(self, ratios=self.ratios.copy(), biases=self.biases.copy(), weights=self.weights.copy(),
+                      sigmas=self.sigmas.copy(), meta=dict(self.meta))
+        for k, v in changes.items():
+            setattr(out, k, v)
+        out.__post_init__()
+        return out
+
+    # -------------------------------------------------------------------- io
+    @classmethod
+    def default(cls) -> BodyModel:
+        """The shipped default (``src/occpos/data/body_default.yaml``)."""
+        return cls.load(DEFAULT_PATH)
+
+    @classmethod
+    def load(cls, path: str | Path) -> BodyModel:
+        """Read an ``occpos-body/1`` YAML file; every problem is an :class:`InputError` naming the field."""
+        import yaml
+
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise InputError(f"{path}: cannot read body model ({exc.strerror})") from None
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            line = f":{mark.line + 1}" if mark is not None else ""
+            raise InputError(f"{path}{line}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+        return cls.from_dict(data, str(path))
+
+    @classmethod
+    def from_dict(cls, data: Any, source: str = "<body>") -> BodyModel:
+        if not isinstance(data, dict):
+            raise InputError(f"{source}: expected a mapping with 'format' and 'keypoints'")
+        unknown = set(data) - {"format", "keypoints", "fit"}
+        if unknown:
+            raise InputError(f"{source}: unknown key(s) {', '.join(sorted(map(str, unknown)))} "
+                             "(expected format, keypoints, fit)")
+        fmt = data.get("format", FORMAT_TAG)
+        if fmt != FORMAT_TAG:
+            raise InputError(f"{source}: format: expected '{FORMAT_TAG}', got {fmt!r}")
+        kps = data.get("keypoints")
+        if not isinstance(kps, dict):
+            raise InputError(f"{source}: keypoints: expected a mapping of the 17 COCO-17 keypoint names")
+        bad = set(kps) - set(COCO17)
+        if bad:
+            raise InputError(f"{source}: keypoints: unknown name(s) {', '.join(sorted(map(str, bad)))} "
+                             f"(expected COCO-17: {', '.join(COCO17)})")
+        missing = [n for n in COCO17 if n not in kps]
+        if missing:
+            raise InputError(f"{source}: keypoints: missing {', '.join(missing)}")
+        ratios, biases, weights, sigmas = (np.zeros(NUM_KEYPOINTS), np.zeros((NUM_KEYPOINTS, 2)),
+                                           np.zeros(NUM_KEYPOINTS), np.zeros(NUM_KEYPOINTS))
+        for i, name in enumerate(COCO17):
+            e = kps[name]
+            w = f"{source}: keypoints.{name}"
+            if not isinstance(e, dict):
+                raise InputError(f"{w}: expected a mapping with ratio, bias, sigma, weight")
+            extra = set(e) - _ENTRY_KEYS
+            if extra:
+                raise InputError(f"{w}: unknown key(s) {', '.join(sorted(map(str, extra)))} "
+                                 "(expected ratio, bias, sigma, weight)")
+            if "ratio" not in e:
+                raise InputError(f"{w}: missing 'ratio'")
+            ratios[i] = _number(e["ratio"], f"{w}.ratio", 0.0, 1.2)
+            weights[i] = _number(e.get("weight", 1.0), f"{w}.weight", 0.0, math.inf)
+            sigmas[i] = _number(e.get("sigma", 0.05), f"{w}.sigma", 1e-4, 5.0)
+            b = e.get("bias", [0.0, 0.0])
+            if not isinstance(b, (list, tuple)) or len(b) != 2:
+                raise InputError(f"{w}.bias: expected [x, y] in metres, got {b!r}")
+            biases[i] = [_number(v, f"{w}.bias", -5.0, 5.0) for v in b]
+        if not np.any(weights > 0):
+            raise InputError(f"{source}: keypoints: every weight is 0; at least one keypoint must be used")
+        meta = data.get("fit") or {}
+        if not isinstance(meta, dict):
+            raise InputError(f"{source}: fit: expected a mapping")
+        return cls(ratios, biases, weights, sigmas, dict(meta))
+
+    def to_dict(self) -> dict:
+        d: dict[str, Any] = {"format": FORMAT_TAG, "keypoints": {}}
+        for i, name in enumerate(COCO17):
+            d["keypoints"][name] = {"ratio": round(float(self.ratios[i]), 5),
+                                    "bias": [round(float(v), 5) for v in self.biases[i]],
+                                    "sigma": round(float(self.sigmas[i]), 5),
+                                    "weight": round(float(self.weights[i]), 5)}
+        if self.meta:
+            d["fit"] = _plain(self.meta)
+        return d
+
+    def save(self, path: str | Path, header: str = "") -> None:
+        """Write the YAML (temporary file + rename: an interrupted save never leaves half a file)."""
+        import json
+
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        d = self.to_dict()
+        lines = [f"# occpos body model ({FORMAT_TAG}): ratio = keypoint height / person height; bias [x, y] m "
+                 "(subtracted); sigma m; weight (0 = unused)"]
+        lines += [f"# {h}" for h in header.splitlines() if h.strip()]
+        lines += [f"format: {FORMAT_TAG}", "keypoints:"]
+        for name, e in d["keypoints"].items():
+            lines.append(f"  {name + ':':16s}{json.dumps(e)}")
+        text = "\n".join(lines) + "\n"
+        if "fit" in d:
+            import yaml
+
+            text += yaml.safe_dump({"fit": d["fit"]}, sort_keys=False, width=110)
+        tmp = path.with_name(f".{path.name}.tmp")
+        tmp.write_text(text)
+        tmp.replace(path)
+
+
+def _number(value: Any, where: str, lo: float, hi: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise InputError(f"{where}: expected a number, got {value!r}")
+    if not lo <= value <= hi:
+        raise InputError(f"{where}: expected a value in [{lo:g}, {hi:g}], got {value!r}")
+    return float(value)
+
+
+def _plain(obj: Any) -> Any:
+    if isinstance(obj, np.ndarray):
+        return _plain(obj.tolist())
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    return obj

@@ -1,0 +1,367 @@
+"""Per-person floor position from one camera frame: weighted mean (thesis eq. 4.8) or least squares.
+
+Pipeline for one :class:`~occpos.pose.keypoints.Person` (vectorised over its keypoints):
+
+1. usable keypoints: confidence >= ``min_keypoint_conf`` and body weight > 0 (elbows, wrists are never used);
+2. each is back-projected onto its plane ``z_i = ratio_i * height`` (undistorted ray, :mod:`floor_points`), and
+   its bias is subtracted (thesis eq. 4.7): ``p_i = floor_i - beta_i``;
+3. per-keypoint floor-plane variance ``V_i = s_px^2 J_i J_i^T + (sigma_H r_i)^2 g_i g_i^T`` with ``J_i = dxy/duv``
+   (pixel noise ``s_px = pixel_sigma * person_px_height / 100``) and ``g_i = dxy/dz`` (a point on a ray of elevation
+   ``e`` moves ``dz / tan(e)`` horizontally: GUIDE section 3);
+4. robust consensus: weighted median of the ``p_i``; points farther than ``sqrt(t^2 + (2 sigma_i)^2)`` (``t`` =
+   ``outlier_threshold``, ``sigma_i`` the point's largest standard deviation including the body scatter) are
+   rejected — e.g. the false ankles a pose model invents behind an obstacle (thesis Figure 5.4);
+5. combine:
+
+   - ``wmean``: ``xy = (sum W_i)^-1 sum W_i p_i`` with ``W_i = w_i max(c_i, conf_floor) V_i^-1`` — eq. 4.8 with
+     matrix weights: body weight x floored confidence x ray geometry;
+   - ``lsq``: Gauss-Newton from the wmean start on ``sum (uv_i - pi(xy + beta_i, z_i))^T O_i (...)``, the
+     weighted reprojection error, ``O_i = w_i max(c_i, conf_floor) C_i^-1`` with ``C_i`` the pixel-space version
+     of ``V_i``;
+
+6. covariance (both methods, linearised, sandwich form since the weights are not exact inverse variances):
+   independent per-keypoint noise (pixel noise + the body model's horizontal scatter ``sigma``) plus the person
+   height error, which moves *all* floor points together (fully correlated): ``cov = A^-1 (sum W_i N_i W_i) A^-1
+   + sigma_H^2 v v^T`` with ``v = dxy/dH``.
+
+Elevation (``estimate_elevation``): when the person is fully visible, ``(x, y, dz)`` is solved jointly (the feet
+``dz`` above the floor: platform, ladder) with :func:`occpos.camera.elevation.solve_elevation` when available
+(a local Gauss-Newton otherwise) and reported when ``dz`` exceeds 3 standard deviations (height error included).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from occpos.camera.model import Camera
+from occpos.config import EstimateConfig
+from occpos.estimate.body import ANKLES, EYES_EARS, HIPS, KNEES, SHOULDERS, BodyModel
+from occpos.estimate.floor_points import floor_geometry, projection_jacobian
+from occpos.estimate.records import PersonEstimate
+from occpos.pose.keypoints import Person
+from occpos.pose.schema import NUM_KEYPOINTS
+
+_SIGMA_FLOOR = 0.005  # m: floor-plane variance floor in the weights (avoids singular weights), chosen here
+_GN_ITERS = 8  # Gauss-Newton iterations of 'lsq' (converges in 2-3 from the wmean start, measured here)
+_OUTLIER_K = 2.0  # rejection at sqrt(t^2 + (k sigma)^2): k = 2 keeps ~86 % of honest 2-D points before t helps
+_ELEVATION_SIGNIFICANCE = 3.0  # report z when dz > 3 sigma (brief / issue 4)
+_UPRIGHT_SHOULDER_TOL = 0.06  # |z_shoulder / z_eye - r_shoulder / r_eye| above this = bending (chosen here)
+
+
+def weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
+    """Weighted median of (N,) values with (N,) non-negative weights (lower median on ties)."""
+    order = np.argsort(values)
+    v, w = values[order], weights[order]
+    c = np.cumsum(w)
+    return float(v[np.searchsorted(c, 0.5 * c[-1])])
+
+
+def _inv2(a: np.ndarray) -> np.ndarray:
+    """(N, 2, 2) -> inverses (closed form)."""
+    det = a[:, 0, 0] * a[:, 1, 1] - a[:, 0, 1] * a[:, 1, 0]
+    out = np.empty_like(a)
+    out[:, 0, 0], out[:, 1, 1] = a[:, 1, 1] / det, a[:, 0, 0] / det
+    out[:, 0, 1], out[:, 1, 0] = -a[:, 0, 1] / det, -a[:, 1, 0] / det
+    return out
+
+
+def _outer(v: np.ndarray) -> np.ndarray:
+    """(N, k) -> (N, k, k) outer products."""
+    return v[:, :, None] * v[:, None, :]
+
+
+class PositionEstimator:
+    """Floor position of people seen by one camera (see the module docstring for the method)."""
+
+    def __init__(self, camera: Camera, body: BodyModel | None = None, cfg: EstimateConfig | None = None,
+                 default_height: float = 1.75) -> None:
+        """``default_height`` (m, HeightConfig.default) only seeds the iteration of :meth:`measure_height`."""
+        if not camera.has_pose:
+            camera._require_pose()
+        self.camera = camera
+        self.body = body if body is not None else BodyModel.default()
+        self.cfg = cfg if cfg is not None else EstimateConfig()
+        self.default_height = float(default_height)
+        if self.cfg.method not in ("wmean", "lsq"):
+            from occpos.errors import InputError
+
+            raise InputError(f"estimate.method: expected 'wmean' or 'lsq', got {self.cfg.method!r}")
+
+    # ---------------------------------------------------------------- helpers
+    def usable(self, person: Person) -> np.ndarray:
+        """(17,) bool: keypoints confident enough and used by the body model."""
+        kp = person.keypoints
+        return (kp[:, 2] >= self.cfg.min_keypoint_conf) & self.body.used & np.isfinite(kp).all(axis=1)
+
+    def pixel_height(self, xy: np.ndarray, height: float, z: float = 0.0) -> float:
+        """Image height (px) of a person ``height`` m tall standing at floor ``xy`` (+ ``z``)."""
+        uv = self.camera.project(np.array([[xy[0], xy[1], z], [xy[0], xy[1], z + height]]))
+        h = float(np.linalg.norm(uv[1] - uv[0]))
+        return h if np.isfinite(h) and h > 1.0 else float("nan")
+
+    # --------------------------------------------------------------- estimate
+    def estimate(self, person: Person, height: float, height_sigma: float, *, frame: int = 0,
+                 time: float = 0.0, height_known: bool = False, method: str | None = None
+                 ) -> PersonEstimate | None:
+        """Floor position of ``person`` whose height is ``height`` +- ``height_sigma`` m; None when fewer than
+        ``min_keypoints`` usable keypoints remain. ``method`` overrides ``cfg.method`` ('wmean' or 'lsq')."""
+        cfg, body = self.cfg, self.body
+        method = method or cfg.method
+        kp = person.keypoints
+        idx = np.flatnonzero(self.usable(person))
+        if idx.size < max(cfg.min_keypoints, 1):
+            return None
+        r = body.ratios[idx]
+        geo = floor_geometry(self.camera, kp[idx, :2], r * height)
+        ok = geo.valid
+        idx, r = idx[ok], r[ok]
+        if idx.size < max(cfg.min_keypoints, 1):
+            return None
+        geo = _take(geo, ok)
+        p = geo.xy - body.biases[idx]
+        conf_w = body.weights[idx] * np.maximum(kp[idx, 2], cfg.conf_floor)
+        s_body = body.sigmas[idx]
+
+        # pixel scale from a first consensus (median of floor points), then the per-keypoint variances
+        c0 = np.array([weighted_median(p[:, 0], conf_w), weighted_median(p[:, 1], conf_w)])
+        h_px = self.pixel_height(c0, height)
+        if not np.isfinite(h_px):
+            h_px = float(person.bbox[3] - person.bbox[1]) if person.bbox is not None else 100.0
+        s_px = cfg.pixel_sigma * h_px / 100.0  # EstimateConfig.pixel_sigma is per 100 px of person height
+        V_pix = s_px ** 2 * np.einsum("nij,nkj->nik", geo.dxy_duv, geo.dxy_duv)
+        V_h = (height_sigma * r)[:, None, None] ** 2 * _outer(geo.dxy_dz)
+        V_geo = V_pix + V_h + _SIGMA_FLOOR ** 2 * np.eye(2)
+
+        # robust consensus and rejection
+        scale = np.sqrt(np.linalg.eigvalsh(V_geo)[:, -1] + s_body ** 2)
+        cw = conf_w / scale ** 2
+        med = np.array([weighted_median(p[:, 0], cw), weighted_median(p[:, 1], cw)])
+        dist = np.linalg.norm(p - med, axis=1)
+        keep = dist <= np.sqrt(cfg.outlier_threshold ** 2 + (_OUTLIER_K * scale) ** 2)
+        if keep.sum() < max(cfg.min_keypoints, 1):
+            return None
+        rejected = idx[~keep]
+        idx, r, p, conf_w, s_body = idx[keep], r[keep], p[keep], conf_w[keep], s_body[keep]
+        geo = _take(geo, keep)
+        V_pix, V_h, V_geo = V_pix[keep], V_h[keep], V_geo[keep]
+
+        W = conf_w[:, None, None] * _inv2(V_geo)
+        A = W.sum(axis=0)
+        Ainv = np.linalg.inv(A)
+        xy = Ainv @ np.einsum("nij,nj->i", W, p)
+        # covariance: independent part (pixel noise + body scatter) and the common height error
+        N = V_pix + (s_body ** 2)[:, None, None] * np.eye(2)
+        cov = Ainv @ np.einsum("nij,njk,nlk->il", W, N, W) @ Ainv.T
+        v = Ainv @ np.einsum("nij,nj->i", W, geo.dxy_dz * r[:, None])
+        cov = cov + height_sigma ** 2 * np.outer(v, v)
+
+        z, z_sigma = 0.0, float("nan")
+        if method == "lsq":
+            xy, cov = self._lsq(kp[idx, :2], xy, r * height, r, idx, conf_w, s_px, s_body, height_sigma)
+        elevation = None
+        if cfg.estimate_elevation and self.fully_visible(person):
+            elevation = self._elevation(person, xy, height, height_sigma, s_px)
+            if elevation is not None:
+                xy, cov, z, z_sigma = elevation
+        fp = np.full((NUM_KEYPOINTS, 2), np.nan)
+        fp[idx] = p
+        extra = {"height_measurement": self.measure_height(person), "rejected": [int(i) for i in rejected],
+                 "pixel_sigma": s_px, "person_px": h_px}
+        return PersonEstimate(xy=np.asarray(xy, float), cov=0.5 * (cov + cov.T), keypoints=kp.copy(), z=z,
+                              z_sigma=z_sigma, score=float(person.score), n_used=int(idx.size),
+                              height=float(height), height_known=bool(height_known), method=method,
+                              camera=self.camera.name, frame=int(frame), time=float(time), floor_points=fp,
+                              bbox=None if person.bbox is None else person.bbox.copy(), extra=extra)
+
+    # ------------------------------------------------------------------- lsq
+    def _residuals(self, uv: np.ndarray, xy: np.ndarray, z: np.ndarray, idx: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        pts = np.c_[xy[None, :] + self.body.biases[idx], z]
+        proj, jac = projection_jacobian(self.camera, pts)
+        return uv - proj, jac
+
+    def _lsq(self, uv: np.ndarray, xy0: np.ndarray, z: np.ndarray, r: np.ndarray, idx: np.ndarray,
+             conf_w: np.ndarray, s_px: float, s_body: np.ndarray, height_sigma: float
+             ) -> tuple[np.ndarray, np.ndarray]:
+        """Gauss-Newton on the weighted reprojection error over (x, y); returns (xy (2,), cov (2, 2))."""
+        xy = xy0.copy()
+        for _ in range(_GN_ITERS):
+            res, jac = self._residuals(uv, xy, z, idx)
+            if not np.all(np.isfinite(res)):
+                return xy0, self._lsq_cov(xy0, uv, z, r, idx, conf_w, s_px, s_body, height_sigma)[1]
+            Om, J = self._lsq_weights(jac, r, conf_w, s_px, height_sigma)
+            A = np.einsum("nji,njk,nkl->il", J, Om, J)
+            b = np.einsum("nji,njk,nk->i", J, Om, res)
+            step = np.linalg.solve(A, b)
+            xy = xy + step
+            if np.linalg.norm(step) < 1e-6:
+                break
+        return self._lsq_cov(xy, uv, z, r, idx, conf_w, s_px, s_body, height_sigma)
+
+    def _lsq_weights(self, jac: np.ndarray, r: np.ndarray, conf_w: np.ndarray, s_px: float,
+                     height_sigma: float) -> tuple[np.ndarray, np.ndarray]:
+        J, Jz = jac[:, :, :2], jac[:, :, 2]
+        C = (s_px ** 2 * np.eye(2) + (height_sigma * r)[:, None, None] ** 2 * _outer(Jz)
+             + _SIGMA_FLOOR ** 2 * np.einsum("nij,nkj->nik", J, J))
+        return conf_w[:, None, None] * _inv2(C), J
+
+    def _lsq_cov(self, xy, uv, z, r, idx, conf_w, s_px, s_body, height_sigma):
+        res, jac = self._residuals(uv, xy, z, idx)
+        Om, J = self._lsq_weights(jac, r, conf_w, s_px, height_sigma)
+        Jz = jac[:, :, 2]
+        Ainv = np.linalg.inv(np.einsum("nji,njk,nkl->il", J, Om, J))
+        N = s_px ** 2 * np.eye(2) + (s_body ** 2)[:, None, None] * np.einsum("nij,nkj->nik", J, J)
+        G = np.einsum("nji,njk->nik", J, Om)  # (n, 2, 2) J^T O
+        cov = Ainv @ np.einsum("nij,njk,nlk->il", G, N, G) @ Ainv.T
+        v = Ainv @ np.einsum("nij,nj->i", G, Jz * r[:, None])  # dxy/dH (up to sign)
+        return xy, cov + height_sigma ** 2 * np.outer(v, v)
+
+    # -------------------------------------------------------------- elevation
+    def fully_visible(self, person: Person) -> bool:
+        """Both ankles, a hip, a shoulder and an eye or ear are confident."""
+        c = person.keypoints[:, 2] >= self.cfg.min_keypoint_conf
+        return bool(c[ANKLES].all() and c[HIPS].any() and c[SHOULDERS].any() and c[EYES_EARS].any())
+
+    def _elevation(self, person: Person, xy0: np.ndarray, height: float, height_sigma: float, s_px: float
+                   ) -> tuple[np.ndarray, np.ndarray, float, float] | None:
+        """(xy, cov, dz, sigma_dz) when the feet are significantly above the floor, else None."""
+        body = self.body
+        idx = np.flatnonzero(self.usable(person))
+        kp = person.keypoints
+        heights = body.ratios[idx] * height
+        conf_w = body.weights[idx] * np.maximum(kp[idx, 2], self.cfg.conf_floor)
+        uv = kp[idx, :2]
+        # the shared solver has no bias term: it is used when the biases are zero, the local solver otherwise
+        theta = None
+        if not np.any(body.biases[idx]):
+            try:
+                from occpos.camera.elevation import solve_elevation
+            except ImportError:
+                solve_elevation = None
+            if solve_elevation is not None:
+                try:
+                    res = solve_elevation(self.camera, uv, heights, conf_w, pixel_sigma=s_px)
+                    theta = np.array([res.xy[0], res.xy[1], res.dz], float)
+                except Exception:  # noqa: BLE001 - a failed optional solve keeps the floor estimate
+                    theta = None
+        if theta is None:
+            theta = self._gn3(uv, np.array([xy0[0], xy0[1], 0.0]), heights, idx, conf_w, s_px)
+            if theta is None:
+                return None
+        # covariance with the height error (same sandwich as the 2-D case, three parameters)
+        pts = np.c_[theta[None, :2] + body.biases[idx], heights + theta[2]]
+        _, jac = projection_jacobian(self.camera, pts)
+        if not np.all(np.isfinite(jac)):
+            return None
+        J = jac  # d uv / d(x, y, dz) = d uv / d(x, y, z)
+        r = body.ratios[idx]
+        Jz = jac[:, :, 2]
+        C = s_px ** 2 * np.eye(2) + (height_sigma * r)[:, None, None] ** 2 * _outer(Jz)
+        Om = conf_w[:, None, None] * _inv2(C)
+        A = np.einsum("nji,njk,nkl->il", J, Om, J)
+        if np.linalg.cond(A) > 1e12:
+            return None
+        Ainv = np.linalg.inv(A)
+        N = s_px ** 2 * np.eye(2) + (body.sigmas[idx] ** 2)[:, None, None] * _outer_rows(jac[:, :, :2])
+        G = np.einsum("nji,njk->nik", J, Om)
+        cov3 = Ainv @ np.einsum("nij,njk,nlk->il", G, N, G) @ Ainv.T
+        v = Ainv @ np.einsum("nij,nj->i", G, Jz * r[:, None])
+        cov3 = cov3 + height_sigma ** 2 * np.outer(v, v)
+        s_dz = float(np.sqrt(cov3[2, 2]))
+        if not np.isfinite(s_dz) or theta[2] <= _ELEVATION_SIGNIFICANCE * s_dz:
+            return None
+        return theta[:2].copy(), cov3[:2, :2], float(theta[2]), s_dz
+
+    def _gn3(self, uv, theta, heights, idx, conf_w, s_px) -> np.ndarray | None:
+        """Local least squares over (x, y, dz) (used when the shared elevation solver is absent)."""
+        for _ in range(3 * _GN_ITERS):
+            pts = np.c_[theta[None, :2] + self.body.biases[idx], heights + theta[2]]
+            proj, jac = projection_jacobian(self.camera, pts)
+            res = uv - proj
+            if not np.all(np.isfinite(res)):
+                return None
+            Om = conf_w[:, None, None] * np.eye(2) / s_px ** 2
+            A = np.einsum("nji,njk,nkl->il", jac, Om, jac)
+            if np.linalg.cond(A) > 1e12:
+                return None
+            step = np.linalg.solve(A, np.einsum("nji,njk,nk->i", jac, Om, res))
+            theta = theta + step
+            if np.linalg.norm(step) < 1e-7:
+                break
+        return theta
+
+    # ----------------------------------------------------------------- height
+    def measure_height(self, person: Person) -> float | None:
+        """Person height (m) from one frame (thesis sec. 4.6, eqs. 4.1-4.4); None unless fully visible and
+        upright.
+
+        The floor position comes from the ankles (at ankle height, bias-corrected); each confident eye/ear ray is
+        intersected with the vertical line through that position (closest point, eq. 4.1-4.2) and its height
+        divided by its ratio (eq. 4.4). The ankle height depends on the person's height, so this is iterated.
+        Upright: eyes/ears above shoulders above hips above knees above ankles in the image, and the shoulder
+        height consistent with the eye height (bending fails this).
+        """
+        kp, body, cfg = person.keypoints, self.body, self.cfg
+        c = kp[:, 2] >= cfg.min_keypoint_conf
+        if not (c[ANKLES].any() and c[EYES_EARS].any() and c[SHOULDERS].any() and c[HIPS].any()
+                and c[KNEES].any()):
+            return None
+        v = kp[:, 1]
+
+        def vmean(group: np.ndarray) -> float:
+            g = group[c[group]]
+            return float(v[g].mean())
+
+        order = [vmean(EYES_EARS), vmean(SHOULDERS), vmean(HIPS), vmean(KNEES), vmean(ANKLES)]
+        if not all(a < b for a, b in zip(order[:-1], order[1:], strict=True)):
+            return None
+        ank = ANKLES[c[ANKLES]]
+        heads = EYES_EARS[c[EYES_EARS]]
+        sh = SHOULDERS[c[SHOULDERS]]
+        cam_c = self.camera.center
+        rays_h = self.camera.rays(kp[heads, :2])
+        rays_s = self.camera.rays(kp[sh, :2])
+        H = self.default_height
+        for _ in range(4):
+            foot = self.camera.backproject(kp[ank, :2], body.ratios[ank] * H)
+            if not np.all(np.isfinite(foot)):
+                return None
+            F = (foot[:, :2] - body.biases[ank]).mean(axis=0)
+            z_head = _height_on_vertical(cam_c, rays_h, F + body.biases[heads])
+            if not np.all(np.isfinite(z_head)) or np.any(z_head <= 0):
+                return None
+            H_new = float(np.mean(z_head / body.ratios[heads]))
+            if abs(H_new - H) < 1e-4:
+                H = H_new
+                break
+            H = H_new
+        z_sh = _height_on_vertical(cam_c, rays_s, F + body.biases[sh])
+        ratio_meas = float(np.mean(z_sh)) / float(np.mean(z_head))
+        ratio_model = float(body.ratios[sh].mean() / body.ratios[heads].mean())
+        if not np.isfinite(ratio_meas) or abs(ratio_meas - ratio_model) > _UPRIGHT_SHOULDER_TOL:
+            return None
+        return H if np.isfinite(H) and H > 0 else None
+
+
+def _height_on_vertical(center: np.ndarray, rays: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Heights (N,) where rays (N, 3) from ``center`` pass closest to the vertical lines through ``xy`` (N, 2)
+    (thesis eqs. 4.1-4.2, least squares over both horizontal coordinates instead of picking X or Y)."""
+    dxy = rays[:, :2]
+    xy = np.broadcast_to(xy, dxy.shape)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.sum(dxy * (xy - center[:2]), axis=1) / np.sum(dxy ** 2, axis=1)
+    z = center[2] + s * rays[:, 2]
+    z[s <= 0] = np.nan
+    return z
+
+
+def _outer_rows(J: np.ndarray) -> np.ndarray:
+    """(N, 2, 2) -> J J^T per row."""
+    return np.einsum("nij,nkj->nik", J, J)
+
+
+def _take(geo, mask: np.ndarray):
+    from occpos.estimate.floor_points import FloorGeometry
+
+    return FloorGeometry(geo.xyz[mask], geo.dxy_duv[mask], geo.dxy_dz[mask], geo.duv_dxy[mask], geo.duv_dz[mask])
+
