@@ -68,6 +68,7 @@ class HeightConfig:
     max_std: float = p(0.03, "m", "the list's mean is accepted when its standard deviation is below this")
     min_height: float = p(1.2, "m", "measurements below this are rejected (crouching, bending)")
     max_height: float = p(2.2, "m", "measurements above this are rejected")
+    min_sigma: float = p(0.01, "m", "floor of the accepted height's standard deviation (std / sqrt(k) below it)")
 
 
 @dataclass
