@@ -1,9 +1,59 @@
-"""Commands of this stage (being built; see the issue tracker)."""
+"""``occpos track``: the main job (frames or keypoints -> tracked floor positions, summary, video, map)."""
 
 from __future__ import annotations
+
+import sys
+from pathlib import Path
 
 import typer
 
 
 def register(app: typer.Typer) -> None:
-    """Add this stage's commands to the app (none yet)."""
+    """Add ``track`` to the app."""
+
+    @app.command("track")
+    def track(
+        source: str = typer.Argument(None, help="Frames: video file, image folder/glob, webcam index or "
+                                     "rtsp:// / http(s):// URL. With --keypoints only used for --video."),
+        camera: Path = typer.Option(..., "--camera", "-c", help="Calibrated camera file (occpos YAML, Pose2Sim "
+                                    "TOML or OpenCV XML/YAML; pixels, metres)."),
+        outdir: Path = typer.Option(..., "--output", "-o", help="Output folder (created): positions.csv/.jsonl, "
+                                    "summary.json, map.png, annotated.avi."),
+        keypoints: Path = typer.Option(None, "--keypoints", "-k", help="Keypoints JSONL (occpos-keypoints/1, "
+                                       "original pixels) instead of running the pose model."),
+        body: Path = typer.Option(None, "--body", help="Body model YAML (ratios of person height, biases in "
+                                  "metres, weights); default: the shipped one."),
+        config: Path = typer.Option(None, "--config", help="Config YAML (units per parameter: "
+                                    "'occpos config show')."),
+        video: bool = typer.Option(None, "--video/--no-video", help="Write annotated.avi (MJPG, frames at the "
+                                   "source rate in frames/s). Default: output.video."),
+        map_: bool = typer.Option(None, "--map/--no-map", help="Write map.png (top-down, 1 m grid). "
+                                  "Default: output.map."),
+        smooth: bool = typer.Option(None, "--smooth/--no-smooth", help="Also write positions_smoothed.csv "
+                                    "(RTS smoother over each track, offline). Default: track.smooth."),
+        method: str = typer.Option(None, "--method", help="Position method: wmean | lsq | box | ankles "
+                                   "(unitless choice). Default: estimate.method."),
+        max_frames: int = typer.Option(None, "--max-frames", help="Stop after this many frames (frames)."),
+        rescale: bool = typer.Option(False, "--rescale", help="Scale K when the frames' size in pixels differs "
+                                     "from the calibration's (same aspect ratio)."),
+        publish: str = typer.Option(None, "--publish", help="Publish per-frame estimates to "
+                                    "mqtt://HOST:PORT/TOPIC (port number, topic string)."),
+        landmarks: Path = typer.Option(None, "--landmarks", help="CSV with x,y columns in metres (and name) to "
+                                       "draw on the map."),
+        fps: float = typer.Option(None, "--fps", help="Frame rate in frames/s of the source (overrides the "
+                                  "file header; times = index / fps)."),
+        quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display (frames/s)."),
+    ) -> None:
+        """Track people on the floor (metres) from a video/stream or a keypoints file; outputs flushed per frame.
+
+        Ctrl-C / SIGTERM stops cleanly: every written line is complete and summary.json says "interrupted".
+        """
+        from occpos.track.job import TrackJob, run_track
+
+        s = run_track(TrackJob(outdir=outdir, camera=camera, source=source, keypoints=keypoints, body=body,
+                               config=config, video=video, map=map_, smooth=smooth, method=method,
+                               max_frames=max_frames, rescale=rescale, publish=publish, landmarks=landmarks,
+                               fps=fps, progress=not quiet, argv=sys.argv[1:]))
+        n = len(s["tracks"])
+        typer.echo(f"{s['frames']['processed']} frames, {n} tracks, {s['rows']} rows, {s['fps']} frames/s -> "
+                   f"{outdir}/positions.csv", err=True)

@@ -1,0 +1,124 @@
+"""Per-frame track pipeline: keypoints of one camera frame -> floor estimates -> tracker rows.
+
+For each frame: every person is estimated with the population default height (``height.default``) and its
+height measured where the estimator can (fully visible, upright); the tracker associates the estimates with its
+tracks and, for a detection matched to a track whose height is known and differs, calls back to re-estimate
+that person with the track's own height before the Kalman update. Nothing is estimated twice when the height
+did not change. Height-independent methods ('box') never re-estimate.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time as _time
+from dataclasses import dataclass, field
+from typing import Any
+
+from occpos.errors import InputError
+from occpos.estimate.records import PersonEstimate
+from occpos.pose.keypoints import FrameKeypoints, Person
+from occpos.track.tracker import Tracker, TrackOutput
+
+METHODS = ("wmean", "lsq", "box", "ankles")
+
+
+@dataclass
+class FrameResult:
+    """What one frame produced: tracker rows, the estimates used (after re-estimation), and for each
+    estimate the person index in the frame and the track id it was given (0 = tentative, -1 = unmatched)."""
+
+    frame: int
+    time: float
+    rows: list[TrackOutput]
+    estimates: list[PersonEstimate]
+    people_index: list[int]
+    track_ids: list[int]
+    people: list[Person] = field(default_factory=list)
+
+
+class TrackPipeline:
+    """``TrackPipeline(camera, body, cfg).process(frame_keypoints) -> FrameResult``.
+
+    Args:
+        camera: the calibrated :class:`~occpos.camera.model.Camera` (size already checked).
+        body: :class:`~occpos.estimate.body.BodyModel` (None = the shipped default).
+        cfg: the full :class:`~occpos.config.Config`.
+        method: 'wmean' | 'lsq' | 'box' | 'ankles'; None = ``cfg.estimate.method``.
+        keep_history: keep rows for the RTS smoother (None = ``cfg.track.smooth``).
+    """
+
+    def __init__(self, camera: Any, body: Any, cfg: Any, method: str | None = None,
+                 keep_history: bool | None = None, tracker: Tracker | None = None) -> None:
+        self.camera, self.cfg = camera, cfg
+        self.method = method or cfg.estimate.method
+        if self.method not in METHODS:
+            raise InputError(f"--method: expected one of {', '.join(METHODS)}, got {self.method!r}")
+        if body is None:
+            from occpos.estimate.body import BodyModel
+
+            body = BodyModel.default()
+        self.body = body
+        from occpos.estimate.estimator import PositionEstimator
+
+        est_cfg = dataclasses.replace(cfg.estimate, method=self.method if self.method in ("wmean", "lsq")
+                                      else cfg.estimate.method)
+        self.estimator = PositionEstimator(camera, body, est_cfg)  # also measures heights for every method
+        self.tracker = tracker or Tracker(cfg.track, cfg.height, keep_history=keep_history)
+        self.timings = {"estimate": 0.0, "track": 0.0}
+        self.n_estimates = 0
+        self.n_reestimates = 0
+
+    @property
+    def height_dependent(self) -> bool:
+        return self.method in ("wmean", "lsq")
+
+    def _estimate(self, person: Person, height: float, sigma: float, frame: int, time: float
+                  ) -> PersonEstimate | None:
+        if self.height_dependent:
+            est = self.estimator.estimate(person, height, sigma, frame=frame, time=time)
+        elif self.method == "box":
+            from occpos.estimate.baseline import box_bottom_estimate
+
+            est = box_bottom_estimate(self.camera, person, frame=frame, time=time)
+        else:
+            from occpos.estimate.baseline import ankles_estimate
+
+            est = ankles_estimate(self.camera, person, self.body, frame=frame, time=time)
+        if est is not None:
+            est.score = float(person.score)  # the detection score decides the tracker's association pass
+            est.camera = est.camera or self.camera.name
+            if est.bbox is None and person.bbox is not None:
+                est.bbox = person.bbox
+        self.n_estimates += est is not None
+        return est
+
+    def process(self, fk: FrameKeypoints) -> FrameResult:
+        """One frame's keypoints -> rows of the confirmed tracks (see module docstring)."""
+        t0 = _time.perf_counter()
+        h0, s0 = self.cfg.height.default, self.cfg.height.default_sigma
+        estimates: list[PersonEstimate] = []
+        index: list[int] = []
+        for j, person in enumerate(fk.people):  # per person (keypoints are vectorised inside the estimator)
+            est = self._estimate(person, h0, s0, fk.frame, fk.time)
+            if est is None:
+                continue
+            if "height_measurement" not in est.extra:
+                est.extra["height_measurement"] = self.estimator.measure_height(person)
+            estimates.append(est)
+            index.append(j)
+        t1 = _time.perf_counter()
+
+        def reestimate(i: int, height: float, sigma: float) -> PersonEstimate | None:
+            if not self.height_dependent:
+                return None
+            self.n_reestimates += 1
+            return self._estimate(fk.people[index[i]], height, sigma, fk.frame, fk.time)
+
+        rows = self.tracker.step(fk.frame, fk.time, estimates, reestimate)
+        t2 = _time.perf_counter()
+        used = self.tracker.last_estimates
+        ids = [self.tracker.last_assignment.get(i, -1) for i in range(len(used))]
+        # re-estimation time is inside the tracker step; attribute it to 'track' (it is small)
+        self.timings["estimate"] += t1 - t0
+        self.timings["track"] += t2 - t1
+        return FrameResult(fk.frame, fk.time, rows, used, index, ids, fk.people)
