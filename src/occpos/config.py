@@ -98,6 +98,8 @@ class FuseConfig:
     max_latency: float = p(0.5, "s", "aggregate: a time window waits at most this long (wall clock) for "
                            "late cameras once another camera has moved past it")
     joint_height: bool = p(True, "-", "joint: also solve the person height when 2+ cameras see them")
+    sync_reference: str = p("frame", "-", "Algorithm 1 row 20: 'frame' centres the next window one frame after "
+                            "the group's mean time; 'seed' = max(times) + window as printed in seed 000")
 
 
 @dataclass
