@@ -37,6 +37,114 @@ def simulate(
                f"time={dt:.2f}s")
 
 
+def _frame_range(text: str | None) -> tuple[int, int] | None:
+    from occpos.errors import InputError
+
+    if text is None:
+        return None
+    parts = text.split(":")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        a, b = int(parts[0]), int(parts[1])
+    except ValueError:
+        raise InputError(f"--frames: expected A:B (first and last frame, inclusive), got {text!r}") from None
+    if b < a or a < 0:
+        raise InputError(f"--frames: expected 0 <= A <= B, got {text!r}")
+    return a, b
+
+
+def evaluate(
+    positions: Path = typer.Argument(..., metavar="POSITIONS.csv",
+                                     help="positions.csv of occpos track/fuse (frame, time, track_id, x, y in m)."),
+    landmarks: Path = typer.Option(None, "--landmarks", help="Landmark mode: CSV id,x,y[,z] in metres."),
+    visits: Path = typer.Option(None, "--visits", help="CSV landmark,start_frame,end_frame (frames) or "
+                                "landmark,start_time,end_time (s); without it still periods are found."),
+    truth: Path = typer.Option(None, "--truth", help="Trajectory mode: CSV frame,id,x,y in metres."),
+    gate: float = typer.Option(0.5, "--gate", help="Matching distance threshold (m)."),
+    frames: str = typer.Option(None, "--frames", help="Evaluate frames A:B only (frame indices, inclusive)."),
+    outdir: Path = typer.Option(None, "-o", "--output", help="Report folder (JSON, Markdown, PNG); default: "
+                                "<POSITIONS stem>_eval next to POSITIONS."),
+    exclude_predicted: bool = typer.Option(False, "--exclude-predicted", help="Ignore rows with predicted=true "
+                                           "(coasting tracks); default: they count like any output."),
+    still_radius: float = typer.Option(0.25, "--still-radius", help="Automatic still periods: radius (m)."),
+    still_min: float = typer.Option(2.0, "--still-min-duration", help="Automatic still periods: shortest (s)."),
+    assign_max: float = typer.Option(1.0, "--assign-distance", help="Automatic still periods: farthest "
+                                     "landmark assignment (m)."),
+) -> None:
+    """Accuracy against landmarks (thesis Tables 5.5-5.8) or truth trajectories (MODA, MODP, MOTA, IDF1)."""
+    from occpos.errors import InputError
+    from occpos.evaluate.io import read_landmarks_csv, read_positions_csv, read_truth_csv, read_visits_csv
+
+    if (landmarks is None) == (truth is None):
+        raise InputError("give exactly one of --landmarks (landmark mode) or --truth (trajectory mode)")
+    if visits is not None and landmarks is None:
+        raise InputError("--visits needs --landmarks")
+    if not gate > 0:
+        raise InputError(f"--gate: expected a positive distance in metres, got {gate}")
+    rng = _frame_range(frames)
+    pos = read_positions_csv(positions)
+    outdir = outdir if outdir is not None else positions.with_name(positions.stem + "_eval")
+    meta = {"positions": str(positions)}
+    if landmarks is not None:
+        from occpos.evaluate.landmarks import (
+            assign_still_periods,
+            evaluate_visits,
+            still_periods,
+            summary_line,
+            table_text,
+        )
+        from occpos.evaluate.report import write_landmark_report
+
+        lms = read_landmarks_csv(landmarks)
+        assignment = None
+        if rng is not None:
+            keep = (pos["frame"] >= rng[0]) & (pos["frame"] <= rng[1])
+            pos = {k: v[keep] for k, v in pos.items()}
+        if visits is not None:
+            vis = read_visits_csv(visits, lms)
+            meta["visits_source"] = f"`{visits}`"
+        else:
+            periods = still_periods(pos, still_radius, still_min, include_predicted=not exclude_predicted)
+            vis, assignment = assign_still_periods(periods, lms, assign_max)
+            meta["visits_source"] = (f"automatic still periods (radius {still_radius:g} m, >= {still_min:g} s, "
+                                     f"assigned within {assign_max:g} m)")
+            for a in assignment:
+                typer.echo(f"still period: track {a['track_id']} frames {a['start_frame']}-{a['end_frame']} at "
+                           f"({a['x']:.3f}, {a['y']:.3f}) m -> "
+                           + (f"landmark {a['landmark']} ({a['distance']:.3f} m; next "
+                              f"{a['second_distance']:.3f} m)" if a["landmark"] else
+                              f"unassigned (nearest {a['nearest']} at {a['distance']:.3f} m)"))
+            if not vis:
+                raise InputError(f"{positions}: no still period within {assign_max:g} m of a landmark "
+                                 f"(found {len(periods)} still periods); pass --visits")
+        meta["landmarks"] = str(landmarks)
+        res = evaluate_visits(pos, lms, vis, include_predicted=not exclude_predicted)
+        if assignment is not None:
+            res["assignment"] = assignment
+        files = write_landmark_report(res, outdir, meta)
+        typer.echo(table_text(res))
+        typer.echo("wrote " + ", ".join(str(f) for f in files))
+        typer.echo(summary_line(res))
+        return
+    from occpos.evaluate.report import write_trajectory_report
+    from occpos.evaluate.trajectory import evaluate_trajectory
+    from occpos.evaluate.trajectory import summary_line as traj_summary
+
+    gt = read_truth_csv(truth)
+    if len(gt["frame"]) == 0 and rng is None:
+        raise InputError(f"{truth}: no truth rows; give --frames A:B to score false positives only")
+    meta["truth"] = str(truth)
+    res = evaluate_trajectory(pos, gt, gate=gate, frames=rng, include_predicted=not exclude_predicted)
+    files = write_trajectory_report(res, outdir, meta)
+    typer.echo(f"frames {res['frames'][0]}-{res['frames'][1]}: N_gt={res['N_gt']} N_est={res['N_est']} "
+               f"TP={res['TP']} FP={res['FP']} FN={res['FN']} IDSW={res['IDSW']} tracks={res['n_tracks']} "
+               f"truth_ids={res['n_truth_ids']}")
+    typer.echo("wrote " + ", ".join(str(f) for f in files))
+    typer.echo(traj_summary(res))
+
+
 def register(app: typer.Typer) -> None:
     """Add ``simulate`` and ``evaluate`` to the app."""
     app.command("simulate")(simulate)
+    app.command("evaluate")(evaluate)

@@ -1,0 +1,105 @@
+"""Evaluation reports: JSON (NaN -> null), Markdown and PNGs in a report folder (whole files, temp + rename)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def _clean(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items() if not str(k).startswith("_") and k != "matches"}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _clean(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return None if not math.isfinite(v) else round(v, 6)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+def _write(path: Path, text: str) -> Path:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(path)
+    return path
+
+
+def write_json(obj: Any, path: Path) -> Path:
+    return _write(path, json.dumps(_clean(obj), indent=2) + "\n")
+
+
+def _f(v: float, nd: int = 3) -> str:
+    return "nan" if v is None or v != v else f"{v:.{nd}f}"
+
+
+def write_landmark_report(res: dict, outdir: Path, meta: dict) -> list[Path]:
+    from occpos.evaluate.landmarks import table_markdown
+    from occpos.evaluate.plots import plot_landmarks
+
+    outdir.mkdir(parents=True, exist_ok=True)
+    s = res["summary"]
+    md = [f"# Landmark evaluation: {meta.get('positions', '')}", "",
+          f"Landmarks: `{meta.get('landmarks', '')}`; visits: {meta.get('visits_source', '')}.", "",
+          table_markdown(res), "",
+          f"Over {s['visits']} visits ({s['visits_without_estimate']} without estimate): mean |error| "
+          f"{_f(s['mean_error'])} m, median {_f(s['median_error'])} m, max {_f(s['max_error'])} m, "
+          f"mean spread (std) {_f(s['mean_std'])} m.", "",
+          "|error| is the distance of the visit's mean estimate to the landmark (thesis Tables 5.5-5.8); std = "
+          "sqrt(var_x + var_y) of the per-frame estimates; max dev = largest distance of a frame's estimate "
+          "from the mean.", ""]
+    if res.get("assignment"):
+        md += ["## Automatic still periods", "", "| track | frames | x (m) | y (m) | nearest | distance (m) | "
+               "next (m) | assigned |", "|---|---|---:|---:|---|---:|---:|---|"]
+        for a in res["assignment"]:
+            md.append(f"| {a['track_id']} | {a['start_frame']}-{a['end_frame']} | {a['x']:.3f} | {a['y']:.3f} | "
+                      f"{a['nearest']} | {a['distance']:.3f} | {_f(a['second_distance'])} | "
+                      f"{a['landmark'] or 'no (too far)'} |")
+        md.append("")
+    md.append("![landmarks](landmarks.png)")
+    return [write_json({**res, "meta": meta}, outdir / "landmarks.json"),
+            _write(outdir / "landmarks.md", "\n".join(md) + "\n"),
+            plot_landmarks(res, outdir / "landmarks.png")]
+
+
+def write_trajectory_report(res: dict, outdir: Path, meta: dict) -> list[Path]:
+    from occpos.evaluate.plots import line_walks, plot_error_over_time, plot_line_walk, plot_trajectories
+
+    outdir.mkdir(parents=True, exist_ok=True)
+    files = [plot_trajectories(res, outdir / "trajectories.png"),
+             plot_error_over_time(res, outdir / "error_over_time.png")]
+    walks = line_walks(res)
+    for w in walks:
+        files.append(plot_line_walk(res, w, outdir / f"line_walk_{w['id']}.png"))
+    keys = ["MODA", "MODP", "precision", "recall", "mean_error", "median_error", "p90_error", "max_error",
+            "MOTA", "MOTP", "IDF1", "IDP", "IDR"]
+    md = [f"# Trajectory evaluation: {meta.get('positions', '')}", "",
+          f"Truth `{meta.get('truth', '')}`, gate {res['gate']:g} m, frames {res['frames'][0]}-{res['frames'][1]}, "
+          f"predicted (coasting) rows {'included' if res['include_predicted'] else 'excluded'} "
+          f"({res['predicted_rows']} in the file).", "",
+          "| metric | value |", "|---|---:|"]
+    md += [f"| {k} | {_f(res[k])}{' m' if 'error' in k or k == 'MOTP' else ''} |" for k in keys]
+    md += [f"| {k} | {res[k]} |" for k in ("TP", "FP", "FN", "N_gt", "IDSW", "IDTP", "n_truth_ids", "n_tracks")]
+    md += ["", "Conventions: per-frame Hungarian within the gate (WILDTRACK/MVDet CLEAR-MOD): MODA = 1 - (FN+FP)/N_gt, "
+           "MODP = mean(1 - d/gate) over matches; CLEAR-MOT with kept correspondences for MOTA/IDSW; IDF1 by "
+           "global truth-track assignment (Ristani et al. 2016).", "",
+           "## Per truth", "", "| truth | frames | matched | recall | track (IDF1) | mean (m) | p90 (m) | max (m) |",
+           "|---|---:|---:|---:|---|---:|---:|---:|"]
+    for g, v in res["per_truth"].items():
+        md.append(f"| {g} | {v['frames']} | {v['matched']} | {_f(v['recall'])} | {v['track']} | "
+                  f"{_f(v['mean_error'])} | {_f(v['p90_error'])} | {_f(v['max_error'])} |")
+    md += ["", "![trajectories](trajectories.png)", "", "![error over time](error_over_time.png)"]
+    md += [f"\n![line walk {w['id']}](line_walk_{w['id']}.png)" for w in walks]
+    files.append(_write(outdir / "trajectory.md", "\n".join(md) + "\n"))
+    files.append(write_json({**res, "meta": meta, "line_walks": [w["id"] for w in walks]},
+                            outdir / "trajectory.json"))
+    return files
