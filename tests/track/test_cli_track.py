@@ -1,0 +1,140 @@
+"""``occpos track --keypoints`` end to end on synthetic walkers, interruption, and bad inputs."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from synth import write_walk
+
+from occpos.cli import main
+from occpos.track.output import COLUMNS, read_positions
+
+
+@pytest.fixture
+def scene(tmp_path, thesis_camera):
+    cam_path = tmp_path / "cam.yaml"
+    thesis_camera.save(cam_path)
+    kp = tmp_path / "kp.jsonl"
+    truth = write_walk(kp, thesis_camera, n_frames=40)
+    return cam_path, kp, truth
+
+
+def test_end_to_end_positions_summary_map(tmp_path, scene):
+    cam, kp, truth = scene
+    out = tmp_path / "out"
+    rc = main(["track", "--camera", str(cam), "--keypoints", str(kp), "-o", str(out), "--smooth", "--map", "-q"])
+    assert rc == 0
+    with open(out / "positions.csv") as fh:
+        header = next(csv.reader(fh))
+    assert tuple(header[:len(COLUMNS)]) == COLUMNS
+    rows = read_positions(out / "positions.csv")
+    assert {r["track_id"] for r in rows} == {1, 2}
+    tr = {(f, i): (x, y) for f, i, x, y in truth}
+    # each track follows one walker: mean error after the height is known
+    for tid in (1, 2):
+        mine = [r for r in rows if r["track_id"] == tid and r["frame"] >= 20]
+        pid = min((1, 2), key=lambda p: np.hypot(mine[0]["x"] - tr[(mine[0]["frame"], p)][0],
+                                                 mine[0]["y"] - tr[(mine[0]["frame"], p)][1]))
+        err = [np.hypot(r["x"] - tr[(r["frame"], pid)][0], r["y"] - tr[(r["frame"], pid)][1]) for r in mine]
+        assert np.mean(err) < 0.10, (tid, np.mean(err))
+    jl = [json.loads(s) for s in (out / "positions.jsonl").read_text().splitlines()]
+    assert len(jl) == len(rows)
+    s = json.loads((out / "summary.json").read_text())
+    assert s["interrupted"] is False and s["frames"]["processed"] == 40
+    heights = sorted(t["height"] for t in s["tracks"])
+    assert heights == pytest.approx([1.70, 1.85], abs=0.04)
+    assert "track" in s["timings_s"] and s["config"]["track"]["smooth"] is True
+    assert (out / "map.png").stat().st_size > 1000
+    assert len(read_positions(out / "positions_smoothed.csv")) == len(rows)
+
+
+def test_video_written_from_keypoints_only(tmp_path, scene):
+    import cv2
+
+    cam, kp, _ = scene
+    out = tmp_path / "v"
+    assert main(["track", "-c", str(cam), "-k", str(kp), "-o", str(out), "--video", "--no-map",
+                 "--max-frames", "5", "-q"]) == 0
+    cap = cv2.VideoCapture(str(out / "annotated.avi"))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 5
+    assert not (out / "map.png").exists()
+
+
+def test_sigterm_mid_run_leaves_complete_files(tmp_path, thesis_camera):
+    cam = tmp_path / "cam.yaml"
+    thesis_camera.save(cam)
+    kp = tmp_path / "long.jsonl"
+    write_walk(kp, thesis_camera, n_frames=600, people=[((2.0, 3.0), (0.3, 0.0), 1.75),
+                                                          ((4.0, 7.0), (0.0, -0.2), 1.80)])
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-c", "from occpos.cli import main; main()", "track", "-c", str(cam),
+                             "-k", str(kp), "-o", str(out), "-q"], env=env, stderr=subprocess.PIPE)
+    csv_path = out / "positions.csv"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        if csv_path.exists() and csv_path.read_text().count("\n") > 20:
+            break
+        time.sleep(0.05)
+    # read while the run is in progress: every line complete
+    partial = csv_path.read_text()
+    assert partial.endswith("\n")
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err.decode()
+    text = csv_path.read_text()
+    assert text.endswith("\n")
+    lines = text.splitlines()
+    assert all(len(line.split(",")) == len(COLUMNS) for line in lines)
+    assert 20 < len(lines) < 2 * 600
+    for s in (out / "positions.jsonl").read_text().splitlines():
+        json.loads(s)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] is True and 0 < summary["frames"]["processed"] < 600
+
+
+def test_bad_inputs_and_exit_codes(tmp_path, scene, capsys):
+    cam, kp, _ = scene
+    out = tmp_path / "o"
+    assert main(["track", "-c", str(tmp_path / "nope.yaml"), "-k", str(kp), "-o", str(out)]) == 3
+    assert "nope.yaml" in capsys.readouterr().err
+    assert main(["track", "-c", str(cam), "-o", str(out)]) == 3  # neither SOURCE nor --keypoints
+    assert main(["track", "-c", str(cam), "-k", str(kp), "-o", str(out), "--method", "magic"]) == 3
+    assert main(["track", "-k", str(kp), "-o", str(out)]) == 2  # --camera missing: usage
+    capsys.readouterr()
+
+    # frames of another size than the calibration: refused, accepted with --rescale (same aspect ratio)
+    small = tmp_path / "small.jsonl"
+    with open(kp) as src, open(small, "w") as dst:
+        for line in src:
+            obj = json.loads(line)
+            obj["width"], obj["height"] = 960, 540
+            for p in obj["people"]:
+                p["keypoints"] = [[u / 2, v / 2, c] for u, v, c in p["keypoints"]]
+                p["bbox"] = [b / 2 for b in p["bbox"]]
+            dst.write(json.dumps(obj) + "\n")
+    assert main(["track", "-c", str(cam), "-k", str(small), "-o", str(out), "-q"]) == 3
+    msg = capsys.readouterr().err
+    assert "1920x1080" in msg and "960x540" in msg and "--rescale" in msg
+    assert main(["track", "-c", str(cam), "-k", str(small), "-o", str(out), "-q", "--rescale"]) == 0
+    assert {r["track_id"] for r in read_positions(out / "positions.csv")} == {1, 2}
+
+    # a malformed line: named with its line number; the rows before it and summary.json are complete
+    bad = tmp_path / "bad.jsonl"
+    lines = kp.read_text().splitlines()
+    lines[9] = lines[9][:-20]
+    bad.write_text("\n".join(lines) + "\n")
+    out2 = tmp_path / "o2"
+    assert main(["track", "-c", str(cam), "-k", str(bad), "-o", str(out2), "-q"]) == 3
+    assert "bad.jsonl:10" in capsys.readouterr().err
+    s = json.loads((out2 / "summary.json").read_text())
+    assert "bad.jsonl:10" in s["error"] and s["frames"]["processed"] == 9
+    assert max(r["frame"] for r in read_positions(out2 / "positions.csv")) == 8
