@@ -1,0 +1,29 @@
+"""Synthetic people for the estimate tests: the body model standing at a known position, projected with noise."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from occpos.estimate.body import BodyModel
+from occpos.pose.keypoints import Person
+
+
+def synth_person(camera, body: BodyModel, xy, height: float, rng: np.random.Generator | None = None,
+                 pixel_sigma: float = 0.0, posture: float = 0.0, conf: float = 0.9, z: float = 0.0,
+                 hidden=()) -> Person:
+    """A Person whose keypoints are ``body`` at ``xy`` (m), ``height`` (m), feet at ``z``; pixel noise
+    ``pixel_sigma`` px per 100 px of person height; ``posture`` x body.sigmas horizontal scatter; ``hidden``
+    keypoint indices get confidence 0."""
+    rng = rng if rng is not None else np.random.default_rng(0)
+    off = rng.normal(size=(17, 2)) * body.sigmas[:, None] * posture if posture else None
+    X = body.keypoints_3d(np.asarray(xy, float), height, z=z, offsets=off)
+    uv = camera.project(X)
+    foot = camera.project(np.array([[xy[0], xy[1], z], [xy[0], xy[1], z + height]]))
+    h_px = float(np.linalg.norm(foot[1] - foot[0]))
+    if pixel_sigma:
+        uv = uv + rng.normal(size=uv.shape) * pixel_sigma * h_px / 100.0
+    kp = np.c_[uv, np.full(17, conf)]
+    kp[list(hidden), 2] = 0.0
+    box = np.array([uv[:, 0].min() - 0.1 * h_px, foot[1, 1] - 0.05 * h_px, uv[:, 0].max() + 0.1 * h_px,
+                    foot[0, 1]])
+    return Person(kp, score=0.9, bbox=box)

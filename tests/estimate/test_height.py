@@ -1,0 +1,58 @@
+import numpy as np
+import pytest
+
+from occpos.config import HeightConfig
+from occpos.errors import InputError
+from occpos.estimate.height import HeightFilter
+
+
+def test_default_until_a_consistent_window():
+    cfg = HeightConfig()
+    f = HeightFilter(cfg)
+    assert f.state() == (cfg.default, cfg.default_sigma, False)
+    rng = np.random.default_rng(0)
+    values = 1.83 + rng.normal(0, 0.01, cfg.window)
+    for v in values[:-1]:
+        f.update(v)
+        assert not f.known and f.height == cfg.default
+    f.update(values[-1])
+    assert f.known
+    assert f.height == pytest.approx(values.mean())
+    assert f.sigma == pytest.approx(max(values.std(ddof=1) / np.sqrt(cfg.window), cfg.min_sigma))
+    assert f.sigma < cfg.default_sigma
+
+
+def test_noisy_window_is_not_accepted():
+    cfg = HeightConfig(max_std=0.03)
+    f = HeightFilter(cfg)
+    rng = np.random.default_rng(1)
+    for v in 1.75 + rng.normal(0, 0.10, 3 * cfg.window):
+        f.update(float(np.clip(v, 1.3, 2.1)))
+    assert not f.known and f.height == cfg.default and f.sigma == cfg.default_sigma
+
+
+def test_crouching_and_missing_measurements_are_ignored():
+    cfg = HeightConfig(window=5)
+    f = HeightFilter(cfg)
+    for v in [1.80, 1.0, None, 1.81, 0.9, 1.79, float("nan"), 2.5, 1.80, 1.80]:
+        f.update(v)
+    assert f.n_rejected == 4 and f.n_accepted == 5
+    assert f.known and f.height == pytest.approx(1.80, abs=0.005)
+    assert all(cfg.min_height <= v <= cfg.max_height for v in f.values)
+
+
+def test_known_height_is_kept_then_replaced_by_a_newer_window():
+    f = HeightFilter(HeightConfig(window=4, min_sigma=0.01))
+    for v in [1.70] * 4:
+        f.update(v)
+    assert f.height == pytest.approx(1.70) and f.sigma == pytest.approx(0.01)
+    f.update(1.95)  # inconsistent window: the known height stays
+    assert f.height == pytest.approx(1.70) and f.known
+    for v in [1.90] * 4:
+        f.update(v)
+    assert f.height == pytest.approx(1.90)
+
+
+def test_window_must_be_at_least_two():
+    with pytest.raises(InputError, match="height.window"):
+        HeightFilter(HeightConfig(window=1))
