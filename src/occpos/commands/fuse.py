@@ -1,9 +1,146 @@
-"""Commands of this stage (being built; see the issue tracker)."""
+"""``occpos fuse`` (offline multi-camera fusion), ``occpos aggregate`` (live, MQTT) and ``occpos publish``
+(a keypoints file published as a live edge node would)."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import typer
 
 
+def _load_cfg(config: Path | None):  # noqa: ANN202 - occpos.config.Config, imported lazily
+    from occpos.config import load_config
+
+    return load_config(config)
+
+
+def _load_body(body: Path | None):  # noqa: ANN202
+    from occpos.estimate.body import BodyModel
+
+    return BodyModel.load(body) if body is not None else BodyModel.default()
+
+
+def fuse(
+    camera: list[Path] = typer.Option(None, "--camera", help="Camera file (one per --keypoints, same order)."),
+    keypoints: list[Path] = typer.Option(None, "--keypoints", help="Keypoints JSONL of that camera "
+                                         "(pixels, times in s)."),
+    track_dir: list[Path] = typer.Option(None, "--track-dir", help="An 'occpos track' output folder "
+                                         "(positions.csv in m; camera.yaml if present). Repeatable."),
+    output: Path = typer.Option(..., "-o", "--output", help="Output folder (positions.csv/jsonl in m, "
+                                "fused.jsonl, summary.json)."),
+    body: Path = typer.Option(None, "--body", help="Body model YAML (ratios, biases in m, weights); "
+                              "default: the shipped model."),
+    config: Path = typer.Option(None, "--config", help="occpos config YAML (sections fuse, estimate, "
+                                "height, track)."),
+    fps: float = typer.Option(None, "--fps", help="Camera frame rate (Hz); the window is +-1/(2 fps) s. "
+                              "Default: fuse.fps, else measured from the frame times."),
+    window: float = typer.Option(None, "--window", help="Half-width of the time window (s); overrides --fps."),
+    joint: bool = typer.Option(None, "--joint/--no-joint", help="Joint least squares over all cameras' "
+                               "keypoints instead of the covariance-weighted mean (default: fuse.joint)."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display."),
+) -> None:
+    """Fuse several calibrated cameras offline: align frames by time, cluster, fuse and track (metres)."""
+    from occpos.camera.model import Camera
+    from occpos.fuse.runner import run_fuse
+
+    cfg = _load_cfg(config)
+    if window is not None:
+        if window <= 0:
+            raise typer.BadParameter("must be positive (s)", param_hint="--window")
+        cfg.fuse.window = window
+    if joint is not None:
+        cfg.fuse.joint = joint
+    cams = [Camera.load(p) for p in (camera or [])]
+    kps = list(keypoints or [])
+    bm = _load_body(body) if (kps or cfg.fuse.joint) else None
+    s = run_fuse(cams, kps, list(track_dir or []), output, cfg, body=bm, fps=fps, progress=not quiet)
+    sync = s.get("sync", {})
+    typer.echo(f"fused {s['messages']} camera frames into {s['fused_frames']} windows "
+               f"(+-{(s['window_s'] or 0) * 1000:.1f} ms), {s['rows']} track rows, "
+               f"{s['tracks']} tracks; discarded by the sync {100 * sync.get('discarded_fraction', 0):.1f} %; "
+               f"wrote {output}/positions.csv")
+
+
+def aggregate(
+    broker: str = typer.Option(..., "--broker", help="Broker URL mqtt://HOST:PORT (mqtts:// for TLS)."),
+    topic: str = typer.Option("occpos/+/people", "--topic", help="Topic filter of the nodes' messages."),
+    output: Path = typer.Option(..., "-o", "--output", help="Output folder (positions.csv/jsonl in m, "
+                                "fused.jsonl, summary.json)."),
+    publish: str = typer.Option(None, "--publish", help="Also publish the fused tracks (JSON, m) on this topic."),
+    username: str = typer.Option(None, "--username", help="Broker user name."),
+    password: str = typer.Option(None, "--password", help="Broker password (or OCCPOS_MQTT_PASSWORD).",
+                                 envvar="OCCPOS_MQTT_PASSWORD"),
+    tls_ca: Path = typer.Option(None, "--tls-ca", help="CA certificate file (PEM) for TLS."),
+    fps: float = typer.Option(None, "--fps", help="Camera frame rate (Hz); the window is +-1000/(2 fps) ms. "
+                              "Default: fuse.fps, else measured from the first messages."),
+    duration: float = typer.Option(None, "--duration", help="Stop after this many seconds (default: "
+                                   "until Ctrl-C)."),
+    cameras: str = typer.Option(None, "--cameras", help="Comma-separated camera ids to wait for before the "
+                                "first window (default: whoever publishes within mqtt.camera_timeout s)."),
+    camera_file: list[Path] = typer.Option(None, "--camera", help="Camera files (needed for --joint)."),
+    body: Path = typer.Option(None, "--body", help="Body model YAML for --joint (ratios; biases in m)."),
+    joint: bool = typer.Option(None, "--joint/--no-joint", help="Joint least squares over all cameras' "
+                               "keypoints (needs --camera files and keypoints in the messages)."),
+    config: Path = typer.Option(None, "--config", help="occpos config YAML (sections fuse, mqtt, track, height)."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display."),
+) -> None:
+    """Live aggregator: subscribe to the nodes, synchronise (seed 000 Algorithm 1), fuse, track, write."""
+    from occpos.camera.model import Camera
+    from occpos.fuse.runner import run_aggregator
+
+    cfg = _load_cfg(config)
+    if joint is not None:
+        cfg.fuse.joint = joint
+    cams = {c.name: c for c in (Camera.load(p) for p in (camera_file or []))}
+    bm = _load_body(body) if cfg.fuse.joint else None
+    expected = [c.strip() for c in cameras.split(",") if c.strip()] if cameras else None
+    s = run_aggregator(broker, topic, output, cfg, publish=publish, username=username, password=password,
+                       tls_ca=str(tls_ca) if tls_ca else None, fps=fps, duration=duration, expected=expected,
+                       cameras=cams, body=bm, progress=not quiet)
+    sync = s.get("sync", {})
+    stale = [c for c, v in s["cameras"].items() if v["stale_events"]]
+    typer.echo(f"received {s['received']} messages from {len(s['cameras'])} cameras, {s['fused_frames']} "
+               f"windows, {s['rows']} track rows; obsolete {sum(sync.get('obsolete', {}).values())}, late "
+               f"{sum(sync.get('late', {}).values())}, duplicate {sum(sync.get('duplicate', {}).values())}, "
+               f"malformed/oversized/version {sum(s['dropped'].values())}"
+               + (f"; cameras that stopped publishing: {', '.join(stale)}" if stale else ""))
+
+
+def publish(
+    camera: Path = typer.Option(..., "--camera", help="Camera file."),
+    keypoints: Path = typer.Option(..., "--keypoints", help="Keypoints JSONL of that camera (pixels)."),
+    broker: str = typer.Option(..., "--broker", help="mqtt://HOST:PORT[/TOPIC] (default topic "
+                               "occpos/<camera>/people)."),
+    speed: float = typer.Option(1.0, "--speed", help="Pacing: 1 = real time from the frame times, "
+                                "2 = twice as fast, 0 = as fast as possible."),
+    live_clock: bool = typer.Option(True, "--live-clock/--file-clock", help="Add the wall clock at start "
+                                    "to the file's times (s), as a live camera would stamp them."),
+    clock_offset: float = typer.Option(0.0, "--clock-offset", help="Added to every capture time (s)."),
+    username: str = typer.Option(None, "--username", help="Broker user name."),
+    password: str = typer.Option(None, "--password", help="Broker password (or OCCPOS_MQTT_PASSWORD).",
+                                 envvar="OCCPOS_MQTT_PASSWORD"),
+    tls_ca: Path = typer.Option(None, "--tls-ca", help="CA certificate file (PEM) for TLS."),
+    no_keypoints: bool = typer.Option(False, "--no-keypoints", help="Leave keypoints out of the messages."),
+    body: Path = typer.Option(None, "--body", help="Body model YAML (default: the shipped model)."),
+    config: Path = typer.Option(None, "--config", help="occpos config YAML."),
+) -> None:
+    """Edge node from a keypoints file: estimate per frame (m) and publish over MQTT (for tests and demos)."""
+    import time
+
+    from occpos.camera.model import Camera
+    from occpos.fuse.node import run_node
+
+    cfg = _load_cfg(config)
+    cam = Camera.load(camera)
+    r = run_node(cam, keypoints, broker, cfg, _load_body(body), speed=speed, username=username,
+                 password=password, tls_ca=str(tls_ca) if tls_ca else None, include_keypoints=not no_keypoints,
+                 clock_offset=clock_offset, time_base=time.time() if live_clock else None)
+    typer.echo(f"published {r['sent']} messages ({r['bytes']} bytes) for camera {r['camera']}, "
+               f"{r['dropped']} dropped")
+
+
 def register(app: typer.Typer) -> None:
-    """Add this stage's commands to the app (none yet)."""
+    """Add ``fuse``, ``aggregate`` and ``publish``."""
+    app.command("fuse")(fuse)
+    app.command("aggregate")(aggregate)
+    app.command("publish")(publish)

@@ -1,0 +1,260 @@
+"""The aggregator core, shared by ``occpos fuse`` (offline) and ``occpos aggregate`` (live):
+synchronise (Algorithm 1) -> cluster -> fuse -> track.
+
+Feed :class:`CameraMessage` objects with :meth:`FusionEngine.push` (any order, any camera), call
+:meth:`FusionEngine.poll` with the wall clock to get the fused frames whose window is closed, and
+:meth:`FusionEngine.flush` at the end. A window is closed as soon as every live camera has a message past it
+(so offline and live runs on the same data give the same windows and the same output), or when
+``fuse.max_latency`` seconds of wall clock have passed since some camera moved past it (a late camera does not
+stall the others). A camera silent for ``mqtt.camera_timeout`` seconds is reported stale and not waited for.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from occpos.camera.model import Camera
+from occpos.estimate.records import PersonEstimate
+from occpos.fuse.cluster import cluster_estimates
+from occpos.fuse.fusion import JointBody, fuse_joint, fuse_mean
+from occpos.fuse.messages import CameraMessage
+from occpos.fuse.sync import MacroMessage, TimeSync
+
+log = logging.getLogger("occpos.fuse")
+
+FPS_SAMPLES = 5       # messages per camera used to estimate the frame rate when none is configured
+DEFAULT_FPS = 10.0    # used when too few messages to estimate it (WILDTRACK's 10 fps)
+
+
+@dataclass
+class FusedFrame:
+    """One closed window: the macro-message, the fused per-person estimates and the tracker's rows."""
+
+    macro: MacroMessage
+    fused: list[PersonEstimate]
+    rows: list[Any]  # occpos.track.tracker.TrackOutput
+
+
+@dataclass
+class CameraState:
+    last_arrival: float = -math.inf
+    messages: int = 0
+    stale: bool = False
+    stale_events: int = 0
+
+
+def estimate_fps(times: dict[str, list[float]]) -> float | None:
+    """Frame rate (Hz) from the first :data:`FPS_SAMPLES` capture times of each camera (median spacing)."""
+    dts = []
+    for ts in times.values():
+        t = np.sort(np.asarray(ts[:FPS_SAMPLES], float))
+        d = np.diff(t)
+        d = d[d > 1e-6]
+        if d.size:
+            dts.append(float(np.median(d)))
+    if not dts:
+        return None
+    return 1.0 / float(np.median(dts))
+
+
+def fuse_window(estimates: list[PersonEstimate], cfg: Any, cameras: dict[str, Camera] | None = None,
+                body: JointBody | None = None) -> list[PersonEstimate]:
+    """Cluster one window's estimates (all cameras) and fuse each cluster (``cfg`` is the full Config)."""
+    fc = cfg.fuse
+    groups = cluster_estimates(estimates, fc.cluster_distance, fc.max_distance)
+    out = []
+    for g in groups:
+        members = [estimates[i] for i in g]
+        if fc.joint and body is not None and cameras:
+            known = any(m.height_known for m in members)
+            sigma = cfg.height.max_std if known else cfg.height.default_sigma
+            out.append(fuse_joint(members, cameras, body, height_sigma=sigma, solve_height=fc.joint_height,
+                                  pixel_sigma=cfg.estimate.pixel_sigma,
+                                  min_keypoint_conf=cfg.estimate.min_keypoint_conf,
+                                  conf_floor=cfg.estimate.conf_floor, gate=fc.gate))
+        else:
+            out.append(fuse_mean(members, fc.gate))
+    return out
+
+
+class FusionEngine:
+    """Synchroniser + clustering + fusion + tracker.
+
+    Args:
+        cfg: the full :class:`occpos.config.Config`.
+        cameras: camera models by name (needed for ``fuse.joint``), optional.
+        body: the body model (``BodyModel`` or :class:`JointBody`) for ``fuse.joint``.
+        fps: frame rate (Hz) setting the window ``eps = 1 / (2 fps)``; None/0 = ``cfg.fuse.fps`` or estimated.
+        expected: camera names to wait for before the first window (live); None = start at once offline or
+            after ``mqtt.camera_timeout`` live.
+        live: True for the aggregator (wall-clock staleness and latency bound), False offline.
+    """
+
+    def __init__(self, cfg: Any, cameras: dict[str, Camera] | None = None, body: Any = None,
+                 fps: float | None = None, expected: list[str] | None = None, live: bool = False) -> None:
+        from occpos.track.tracker import Tracker
+
+        self.cfg = cfg
+        self.cameras = dict(cameras or {})
+        self.body = None if body is None else (body if isinstance(body, JointBody) else JointBody.from_body(body))
+        fps = fps or cfg.fuse.fps or None
+        self.window = float(cfg.fuse.window) if cfg.fuse.window > 0 else None
+        if self.window is None and fps:
+            self.window = 0.5 / fps
+        self.fps = fps
+        self.expected = list(expected or [])
+        self.live = live
+        self.tracker = Tracker(cfg.track, cfg.height)
+        self.sync: TimeSync | None = None
+        self._pre: list[CameraMessage] = []
+        self._first_arrival: float | None = None
+        self.states: dict[str, CameraState] = {c: CameraState() for c in self.expected}
+        self._due_since: float | None = None
+        self.frames = 0
+        self.events: list[str] = []
+
+    # ------------------------------------------------------------------ input
+    def push(self, msg: CameraMessage, now: float = 0.0) -> None:
+        st = self.states.setdefault(msg.camera, CameraState())
+        st.messages += 1
+        st.last_arrival = now
+        if st.stale:
+            st.stale = False
+            self._event(f"camera {msg.camera} is publishing again")
+        if self._first_arrival is None:
+            self._first_arrival = now
+        if self.sync is None:
+            self._pre.append(msg)
+        else:
+            self.sync.push(msg)
+
+    def _event(self, text: str) -> None:
+        self.events.append(text)
+        log.warning(text)
+
+    def _start(self) -> None:
+        if self.window is None:
+            times: dict[str, list[float]] = {}
+            for m in self._pre:
+                times.setdefault(m.camera, []).append(m.time)
+            fps = estimate_fps(times)
+            if fps is None:
+                fps = DEFAULT_FPS
+                self._event(f"frame rate unknown and not measurable: assuming {DEFAULT_FPS:g} fps")
+            self.fps = fps
+            self.window = 0.5 / fps
+        self.sync = TimeSync(self.window, reference=self.cfg.fuse.sync_reference)
+        for c in self.states:
+            self.sync.add_camera(c)
+        for m in self._pre:
+            self.sync.push(m)
+        self._pre = []
+
+    def _ready_to_start(self, now: float, final: bool) -> bool:
+        if final:
+            return True
+        if not self._pre:
+            return False
+        need = 1 if self.window is not None else FPS_SAMPLES
+        counts: dict[str, int] = {}
+        for m in self._pre:
+            counts[m.camera] = counts.get(m.camera, 0) + 1
+        if self.expected:
+            if all(counts.get(c, 0) >= need for c in self.expected):
+                return True
+        elif not self.live:
+            return False  # offline without an expected list: start at flush, with everything queued
+        assert self._first_arrival is not None
+        return now - self._first_arrival >= self.cfg.mqtt.camera_timeout
+
+    def _live_cameras(self, now: float) -> set[str]:
+        live = set()
+        for cam, st in self.states.items():
+            if self.live and now - st.last_arrival > self.cfg.mqtt.camera_timeout:
+                if not st.stale:
+                    st.stale = True
+                    st.stale_events += 1
+                    self._event(f"camera {cam} stopped publishing (nothing for "
+                                f"{self.cfg.mqtt.camera_timeout:g} s); carrying on with the others")
+                continue
+            live.add(cam)
+        return live
+
+    # ------------------------------------------------------------------ output
+    def process(self, macro: MacroMessage) -> FusedFrame:
+        """Cluster, fuse and track one macro-message."""
+        ests = [e for m in macro.messages for e in m.estimates]
+        fused = fuse_window(ests, self.cfg, self.cameras, self.body)
+        rows = self.tracker.step(macro.index, macro.time, fused)
+        self._attach_cameras(rows, fused)
+        self.frames += 1
+        return FusedFrame(macro, fused, rows)
+
+    @staticmethod
+    def _attach_cameras(rows: list[Any], fused: list[PersonEstimate]) -> None:
+        for r in rows:
+            if "cameras" not in r.extra:
+                r.extra["cameras"] = ""  # coasting track without a fused estimate yet
+            if r.predicted:
+                r.extra["cameras"] = ""  # no camera contributed to a predicted row
+
+    def poll(self, now: float = 0.0) -> list[FusedFrame]:
+        """Process every window that can be closed now (wall clock ``now``, s)."""
+        if self.sync is None:
+            if not self._ready_to_start(now, final=False):
+                self._live_cameras(now)
+                return []
+            self._start()
+        assert self.sync is not None
+        out = []
+        while self.sync.pending():
+            live = self._live_cameras(now)
+            if self.sync.complete(live):
+                pass
+            elif self.live and self.sync.any_past():
+                if self._due_since is None:
+                    self._due_since = now
+                if now - self._due_since < self.cfg.fuse.max_latency:
+                    break
+            else:
+                break
+            self._due_since = None
+            macro = self.sync.step()
+            if macro is None:
+                break
+            out.append(self.process(macro))
+        return out
+
+    def flush(self) -> list[FusedFrame]:
+        """Close every remaining window (end of data)."""
+        if self.sync is None:
+            if not self._pre:
+                return []
+            self._start()
+        assert self.sync is not None
+        return [self.process(m) for m in self.sync.drain()]
+
+    def summary(self) -> dict:
+        s: dict[str, Any] = {"fused_frames": self.frames, "fps": self.fps, "window_s": self.window,
+                             "cameras": {c: {"messages": st.messages, "stale_events": st.stale_events,
+                                             "stale_now": st.stale} for c, st in sorted(self.states.items())},
+                             "events": self.events[-100:]}
+        if self.sync is not None:
+            s["sync"] = self.sync.stats.to_dict()
+        s["tracks"] = len(self.tracker.summaries())
+        return s
+
+
+@dataclass
+class FrameCollector:
+    """Collects fused frames (tests / benchmarks)."""
+
+    frames: list[FusedFrame] = field(default_factory=list)
+
+    def extend(self, ff: list[FusedFrame]) -> None:
+        self.frames.extend(ff)

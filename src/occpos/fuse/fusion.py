@@ -1,0 +1,221 @@
+"""Fuse the per-camera estimates of one person (one cluster) into one floor position with covariance.
+
+Two methods:
+
+- :func:`fuse_mean` — covariance-weighted mean in information form, ``P = (sum C_i^-1)^-1``,
+  ``x = P sum C_i^-1 x_i`` (the minimum-variance combination of independent Gaussian estimates), after a
+  median-based outlier gate: with three or more cameras, an estimate whose Mahalanobis distance (under its own
+  covariance) to the coordinate-wise median exceeds ``gate`` is left out (the median survives one bad camera
+  of three; the mean does not).
+- :func:`fuse_joint` — one least-squares problem over every camera's keypoints: unknowns the feet position
+  ``(x, y)`` and (optionally) the person height ``h``; each keypoint ``k`` of camera ``c`` is predicted at the
+  3D point ``(x + b_k, y + b'_k, r_k h)`` (body-model ratio ``r_k`` and floor bias ``b_k``; thesis eqs. 4.7-4.8
+  put the keypoint's floor point at ``feet + b_k``) and compared with the observed, undistorted keypoint
+  (seed 004's multi-view confidence-weighted reprojection error, applied to the height model). A Gaussian prior
+  on ``h`` (the cameras' height estimates) keeps it defined for one camera; with two or more views the height
+  becomes observable, which removes the per-camera errors that a wrong height causes (xy error ~ dh / tan
+  elevation, GUIDE section 3) instead of averaging them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from occpos.camera.model import Camera
+from occpos.estimate.records import PersonEstimate
+
+_HUBER_K = 2.5      # Huber threshold in sigma units for keypoint residuals (robust IRLS; common choice 1.345-3)
+_GN_ITERS = 10      # Gauss-Newton iterations (converges in 3-5 from the mean in tests)
+_GN_TOL = 1e-6      # m: stop when the update is smaller
+
+
+@dataclass
+class JointBody:
+    """The body-model arrays the joint estimate needs (from ``occpos.estimate.body.BodyModel``).
+
+    ratios (17,) height above the feet / person height; biases (17, 2) metres; weights (17,) (0 = unused);
+    sigmas (17,) horizontal scatter of each keypoint around feet + bias (m, per axis), added to the pixel noise.
+    """
+
+    ratios: np.ndarray
+    biases: np.ndarray
+    weights: np.ndarray
+    sigmas: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.sigmas is None:
+            self.sigmas = np.full(17, 0.05)  # BodyModel's default scatter (m)
+
+    @classmethod
+    def from_body(cls, body: object) -> JointBody:
+        sig = getattr(body, "sigmas", None)
+        return cls(np.asarray(body.ratios, float).reshape(17), np.asarray(body.biases, float).reshape(17, 2),
+                   np.asarray(body.weights, float).reshape(17),
+                   None if sig is None else np.asarray(sig, float).reshape(17))
+
+
+def _cameras_label(members: list[PersonEstimate]) -> str:
+    return ";".join(sorted({m.camera for m in members}))
+
+
+def _merged_record(members: list[PersonEstimate], xy: np.ndarray, cov: np.ndarray, method: str,
+                   height: float | None = None) -> PersonEstimate:
+    best = max(members, key=lambda m: (m.n_used, m.score))
+    known = [m for m in members if m.height_known and math.isfinite(m.height)]
+    if height is None:
+        pool = known or [m for m in members if math.isfinite(m.height)]
+        height = float(np.mean([m.height for m in pool])) if pool else float("nan")
+    meas = [m.extra["height_measurement"] for m in members
+            if m.extra.get("height_measurement") is not None and math.isfinite(m.extra["height_measurement"])]
+    label = _cameras_label(members)
+    extra = {"cameras": label, "members": len(members),
+             "height_measurement": float(np.mean(meas)) if meas else None}
+    return PersonEstimate(
+        xy=np.asarray(xy, float).reshape(2), cov=np.asarray(cov, float).reshape(2, 2), keypoints=best.keypoints,
+        z=float(np.mean([m.z for m in members])), score=float(max(m.score for m in members)),
+        n_used=int(sum(m.n_used for m in members)), height=height, height_known=bool(known), method=method,
+        camera=label, frame=best.frame, time=float(np.mean([m.time for m in members])),
+        floor_points=None, bbox=best.bbox, extra=extra)
+
+
+def fuse_mean(members: list[PersonEstimate], gate: float = 3.5) -> PersonEstimate:
+    """Covariance-weighted mean of one cluster's estimates (median-gated with 3+ members), method 'fused'."""
+    if not members:
+        raise ValueError("empty cluster")
+    xs = np.array([m.xy for m in members], float).reshape(-1, 2)
+    covs = np.array([m.cov for m in members], float).reshape(-1, 2, 2)
+    infos = np.linalg.inv(covs)                                   # (n, 2, 2) information matrices
+    keep = np.ones(len(members), bool)
+    if len(members) >= 3:
+        d = xs - np.median(xs, axis=0)                            # (n, 2) offsets from the coordinate median
+        m2 = np.einsum("ni,nij,nj->n", d, infos, d)               # squared Mahalanobis distances
+        keep = m2 <= gate * gate
+        if not keep.any():
+            keep[np.argmin(m2)] = True
+    info = infos[keep].sum(axis=0)
+    cov = np.linalg.inv(info)                                     # P = (sum C_i^-1)^-1
+    xy = cov @ np.einsum("nij,nj->i", infos[keep], xs[keep])      # x = P sum C_i^-1 x_i
+    used = [m for m, k in zip(members, keep, strict=True) if k]
+    out = _merged_record(used, xy, cov, "fused")
+    out.extra["cameras_all"] = _cameras_label(members)
+    out.extra["gated_out"] = int((~keep).sum())
+    return out
+
+
+def _person_pixel_height(kp: np.ndarray, ratios: np.ndarray, ok: np.ndarray) -> float:
+    """Approximate person height in pixels from the vertical spread of the used keypoints (px)."""
+    if ok.sum() < 2:
+        return 100.0
+    v, r = kp[ok, 1], ratios[ok]
+    span = float(r.max() - r.min())
+    if span < 0.2:  # too few distinct heights to scale: assume ~100 px (the pixel_sigma reference)
+        return 100.0
+    return max(float(v.max() - v.min()) / span, 10.0)
+
+
+def fuse_joint(members: list[PersonEstimate], cameras: dict[str, Camera], body: JointBody, *,
+               height_sigma: float = 0.08, solve_height: bool = True, pixel_sigma: float = 2.0,
+               min_keypoint_conf: float = 0.3, conf_floor: float = 0.05, gate: float = 3.5
+               ) -> PersonEstimate:
+    """Joint multi-view least squares over the cluster's keypoints (method 'joint').
+
+    Falls back to :func:`fuse_mean` when a member has no camera or keypoints, or fewer than 2 keypoints are
+    usable. ``height_sigma`` (m) is the prior's standard deviation around the members' height.
+    """
+    start = fuse_mean(members, gate)
+    usable = [m for m in members if m.camera in cameras and not m.extra.get("no_keypoints")
+              and cameras[m.camera].has_pose]
+    if len(usable) != len(members) or len({m.camera for m in members}) < 2:
+        return start  # a single view keeps its own estimate (the per-camera estimator already solved it)
+    rows_R, rows_t, obs, ratio, bias, wgt = [], [], [], [], [], []
+    h_start = start.height if math.isfinite(start.height) else 1.75  # config default height when unknown
+    for m in usable:
+        cam = cameras[m.camera]
+        kp = np.asarray(m.keypoints, float).reshape(17, 3)
+        ok = (kp[:, 2] >= min_keypoint_conf) & (body.weights > 0)
+        if not ok.any():
+            continue
+        n = cam.undistort(kp[ok, :2])                             # (k, 2) normalised image coordinates
+        sig_px = pixel_sigma * _person_pixel_height(kp, body.ratios, ok) / 100.0 / cam.K[0, 0]
+        # body scatter (m) seen at the keypoint's depth, in normalised units: sigma_k / depth
+        Xs = np.c_[start.xy[None] + body.biases[ok], body.ratios[ok] * h_start]
+        depth = np.maximum((Xs @ cam.R.T + cam.tvec)[:, 2], 0.1)
+        sig2 = sig_px ** 2 + (body.sigmas[ok] / depth) ** 2
+        k = int(ok.sum())
+        rows_R.append(np.broadcast_to(cam.R, (k, 3, 3)))
+        rows_t.append(np.broadcast_to(cam.tvec, (k, 3)))
+        obs.append(n)
+        ratio.append(body.ratios[ok])
+        bias.append(body.biases[ok])
+        wgt.append(body.weights[ok] * np.maximum(kp[ok, 2], conf_floor) / sig2)
+    if not obs or sum(len(o) for o in obs) < 2:
+        return start
+    R, t, uv = np.concatenate(rows_R), np.concatenate(rows_t), np.concatenate(obs)
+    r, b, w = np.concatenate(ratio), np.concatenate(bias), np.concatenate(wgt)
+    finite = np.isfinite(uv).all(axis=1)
+    R, t, uv, r, b, w = R[finite], t[finite], uv[finite], r[finite], b[finite], w[finite]
+    h0 = h_start
+    theta = np.array([start.xy[0], start.xy[1], h0])
+    npar = 3 if (solve_height and len({m.camera for m in usable}) >= 2) else 2
+    prior_w = 1.0 / height_sigma ** 2
+    H = None
+    for _ in range(_GN_ITERS):
+        X = np.stack([theta[0] + b[:, 0], theta[1] + b[:, 1], r * theta[2]], axis=1)   # (K, 3) world points
+        P = np.einsum("kij,kj->ki", R, X) + t                                          # camera frame
+        if np.any(P[:, 2] <= 1e-6):
+            return start
+        pred = P[:, :2] / P[:, 2:3]
+        res = (uv - pred)                                                              # (K, 2)
+        # d pred / d P (K, 2, 3), d P / d theta = R[:, :, 0], R[:, :, 1], r * R[:, :, 2]
+        iz = 1.0 / P[:, 2]
+        dpred = np.zeros((len(P), 2, 3))
+        dpred[:, 0, 0] = iz
+        dpred[:, 1, 1] = iz
+        dpred[:, :, 2] = -P[:, :2] * (iz ** 2)[:, None]
+        dPdth = np.stack([R[:, :, 0], R[:, :, 1], R[:, :, 2] * r[:, None]], axis=2)   # (K, 3, 3)
+        J = np.einsum("kab,kbc->kac", dpred, dPdth)[:, :, :npar]                      # (K, 2, npar)
+        # Huber IRLS weights on the per-keypoint residual norm in sigma units
+        e = np.sqrt(w * (res ** 2).sum(axis=1))
+        hub = np.where(e <= _HUBER_K, 1.0, _HUBER_K / np.maximum(e, 1e-12))
+        ww = w * hub
+        H = np.einsum("k,kai,kaj->ij", ww, J, J)
+        g = np.einsum("k,kai,ka->i", ww, J, res)
+        if npar == 3:
+            H[2, 2] += prior_w
+            g[2] += prior_w * (h0 - theta[2])
+        try:
+            delta = np.linalg.solve(H, g)
+        except np.linalg.LinAlgError:
+            return start
+        theta[:npar] += delta
+        if not (0.5 < theta[2] < 2.6):  # diverged to an impossible height: keep the averaged estimate
+            return start
+        if np.abs(delta[:2]).max() < _GN_TOL:
+            break
+    try:
+        Hinv = np.linalg.inv(H)
+    except np.linalg.LinAlgError:
+        return start
+    cov = Hinv[:2, :2]
+    if npar == 2:
+        # propagate the height uncertainty: d xy / d h = -H^-1 J_xy^T W J_h
+        X = np.stack([theta[0] + b[:, 0], theta[1] + b[:, 1], r * theta[2]], axis=1)
+        P = np.einsum("kij,kj->ki", R, X) + t
+        iz = 1.0 / P[:, 2]
+        dpred = np.zeros((len(P), 2, 3))
+        dpred[:, 0, 0] = iz
+        dpred[:, 1, 1] = iz
+        dpred[:, :, 2] = -P[:, :2] * (iz ** 2)[:, None]
+        Jh = np.einsum("kab,kb->ka", dpred, R[:, :, 2] * r[:, None])
+        Jxy = np.einsum("kab,kbc->kac", dpred, np.stack([R[:, :, 0], R[:, :, 1]], axis=2))
+        gh = -Hinv @ np.einsum("k,kai,ka->i", w, Jxy, Jh)
+        cov = cov + np.outer(gh, gh) * height_sigma ** 2
+    if not np.all(np.isfinite(theta)) or np.linalg.norm(theta[:2] - start.xy) > 2.0:
+        return start  # 2 m away from the mean: the solve went wrong (bad keypoints); keep the mean
+    out = _merged_record(members, theta[:2], 0.5 * (cov + cov.T), "joint",
+                         height=float(theta[2]) if npar == 3 else None)
+    out.extra["joint_height"] = float(theta[2]) if npar == 3 else None
+    return out

@@ -1,0 +1,190 @@
+"""The MQTT message formats between edge nodes and the aggregator (JSON, versioned).
+
+Per-camera estimates (one message per camera frame, topic e.g. ``occpos/<camera>/people``)::
+
+    {"format": "occpos-estimates/1", "camera": "c1", "frame": 42, "time": 1765569600.125, "sent": 1765569600.131,
+     "people": [{"xy": [x, y], "cov": [cxx, cxy, cyy], "z": 0.0, "height": 1.75, "height_known": false,
+                 "score": 0.91, "n_used": 11, "method": "wmean",
+                 "height_measurement": 1.79,            # optional: this frame's height measurement (m)
+                 "keypoints": [[u, v, c], ... 17 rows]}]}  # optional (publisher option)
+
+- ``format``: name and major version; a receiver rejects (counts, logs) any other major version. Minor additions
+  are new optional fields, which receivers ignore.
+- ``time``: capture time in seconds on the node's clock (Unix epoch for live sources, container time for files)
+  plus the node's configured clock offset; the aggregator aligns cameras on it (clocks assumed NTP-synchronised).
+- ``sent``: wall clock at publication (s, informational: lets the aggregator report network delay).
+- ``xy`` metres in the world frame, ``cov`` the (2, 2) covariance as its three distinct entries (m^2), ``z`` feet
+  height (m), ``keypoints`` original-image pixels (COCO-17, confidence 0 = not detected).
+
+Fused tracks published by ``occpos aggregate --publish TOPIC``: ``{"format": "occpos-tracks/1", "frame", "time",
+"tracks": [positions.csv row as an object, with "cameras"]}``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from occpos.estimate.records import PersonEstimate
+
+ESTIMATES_FORMAT = "occpos-estimates/1"
+TRACKS_FORMAT = "occpos-tracks/1"
+_FAMILY = "occpos-estimates/"
+
+
+class MessageError(ValueError):
+    """A received message that cannot be used; ``kind`` is 'malformed', 'oversized' or 'version'."""
+
+    def __init__(self, kind: str, message: str) -> None:
+        super().__init__(message)
+        self.kind = kind
+
+
+@dataclass
+class CameraMessage:
+    """One camera frame's estimates (what a node publishes and the synchroniser queues).
+
+    Attributes:
+        camera: camera id; frame: frame index; time: capture time (s, node clock + offset).
+        estimates: the per-person estimates (``camera``, ``frame``, ``time`` filled in).
+        sent: publication wall clock (s) or NaN; received: arrival wall clock at the aggregator (s) or NaN.
+    """
+
+    camera: str
+    frame: int
+    time: float
+    estimates: list[PersonEstimate] = field(default_factory=list)
+    sent: float = float("nan")
+    received: float = float("nan")
+
+
+def _r(v: float, nd: int) -> float:
+    return round(float(v), nd)
+
+
+def estimate_to_json(e: PersonEstimate, include_keypoints: bool = True) -> dict:
+    cov = np.asarray(e.cov, float)
+    d: dict[str, Any] = {
+        # 0.1 mm / 1e-10 m^2 resolution: far below any estimate's uncertainty, keeps messages short
+        "xy": [_r(e.xy[0], 5), _r(e.xy[1], 5)],
+        "cov": [float(f"{cov[0, 0]:.6g}"), float(f"{cov[0, 1]:.6g}"), float(f"{cov[1, 1]:.6g}")],
+        "z": _r(e.z, 4), "height": _r(e.height, 4) if math.isfinite(e.height) else None,
+        "height_known": bool(e.height_known), "score": _r(e.score, 4), "n_used": int(e.n_used),
+        "method": str(e.method),
+    }
+    hm = e.extra.get("height_measurement")
+    if hm is not None and math.isfinite(hm):
+        d["height_measurement"] = _r(hm, 4)
+    if include_keypoints and e.keypoints is not None:
+        kp = np.asarray(e.keypoints, float).reshape(-1, 3)
+        d["keypoints"] = [[_r(u, 2), _r(v, 2), _r(c, 4)] for u, v, c in kp]
+    return d
+
+
+def encode_estimates(camera: str, frame: int, time: float, estimates: list[PersonEstimate], *,
+                     include_keypoints: bool = True, sent: float | None = None) -> bytes:
+    """The JSON payload (UTF-8 bytes) of one camera frame."""
+    d: dict[str, Any] = {"format": ESTIMATES_FORMAT, "camera": str(camera), "frame": int(frame),
+                         "time": _r(time, 6)}
+    if sent is not None:
+        d["sent"] = _r(sent, 6)
+    d["people"] = [estimate_to_json(e, include_keypoints) for e in estimates]
+    return json.dumps(d, separators=(",", ":"), allow_nan=False).encode()
+
+
+def _num(v: Any, what: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise MessageError("malformed", f"{what}: expected a finite number, got {v!r:.40}")
+    return float(v)
+
+
+def _person(p: Any, where: str, camera: str, frame: int, time: float) -> PersonEstimate:
+    if not isinstance(p, dict):
+        raise MessageError("malformed", f"{where}: expected an object")
+    xy = p.get("xy")
+    cov = p.get("cov")
+    if not isinstance(xy, list) or len(xy) != 2:
+        raise MessageError("malformed", f"{where}.xy: expected [x, y]")
+    if not isinstance(cov, list) or len(cov) != 3:
+        raise MessageError("malformed", f"{where}.cov: expected [cxx, cxy, cyy]")
+    x, y = (_num(v, f"{where}.xy") for v in xy)
+    cxx, cxy, cyy = (_num(v, f"{where}.cov") for v in cov)
+    if cxx <= 0 or cyy <= 0 or cxx * cyy - cxy * cxy <= 0:
+        raise MessageError("malformed", f"{where}.cov: not positive definite")
+    h = p.get("height")
+    height = float("nan") if h is None else _num(h, f"{where}.height")
+    kp_raw = p.get("keypoints")
+    if kp_raw is None:
+        kp = np.zeros((17, 3))
+    else:
+        try:
+            kp = np.asarray(kp_raw, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise MessageError("malformed", f"{where}.keypoints: expected 17 rows of [u, v, c]") from None
+        if kp.shape != (17, 3) or not np.all(np.isfinite(kp)):
+            raise MessageError("malformed", f"{where}.keypoints: expected 17 rows of finite [u, v, c]")
+    extra: dict[str, Any] = {}
+    hm = p.get("height_measurement")
+    if hm is not None:
+        extra["height_measurement"] = _num(hm, f"{where}.height_measurement")
+    if kp_raw is None:
+        extra["no_keypoints"] = True
+    n_used = p.get("n_used", 0)
+    if isinstance(n_used, bool) or not isinstance(n_used, int):
+        raise MessageError("malformed", f"{where}.n_used: expected an integer")
+    return PersonEstimate(
+        xy=np.array([x, y]), cov=np.array([[cxx, cxy], [cxy, cyy]]), keypoints=kp,
+        z=_num(p.get("z", 0.0), f"{where}.z"), score=_num(p.get("score", 1.0), f"{where}.score"),
+        n_used=n_used, height=height, height_known=bool(p.get("height_known", False)),
+        method=str(p.get("method", "wmean")), camera=camera, frame=frame, time=time, extra=extra)
+
+
+def decode_estimates(payload: bytes, max_bytes: int = 1_000_000, received: float = float("nan")
+                     ) -> CameraMessage:
+    """Parse one payload; raises :class:`MessageError` (kind 'oversized', 'malformed' or 'version')."""
+    if len(payload) > max_bytes:
+        raise MessageError("oversized", f"message of {len(payload)} bytes exceeds {max_bytes} bytes")
+    try:
+        obj = json.loads(payload)
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise MessageError("malformed", f"not valid JSON ({type(exc).__name__})") from None
+    if not isinstance(obj, dict):
+        raise MessageError("malformed", "expected a JSON object")
+    fmt = obj.get("format")
+    if fmt != ESTIMATES_FORMAT:
+        if isinstance(fmt, str) and fmt.startswith(_FAMILY):
+            raise MessageError("version", f"unsupported version {fmt!r} (this aggregator reads "
+                                          f"'{ESTIMATES_FORMAT}')")
+        raise MessageError("malformed", f"format: expected '{ESTIMATES_FORMAT}', got {fmt!r:.40}")
+    camera = obj.get("camera")
+    if not isinstance(camera, str) or not camera:
+        raise MessageError("malformed", "camera: expected a non-empty string")
+    frame = obj.get("frame")
+    if isinstance(frame, bool) or not isinstance(frame, int) or frame < 0:
+        raise MessageError("malformed", "frame: expected a non-negative integer")
+    time = _num(obj.get("time"), "time")
+    people = obj.get("people")
+    if not isinstance(people, list):
+        raise MessageError("malformed", "people: expected a list")
+    ests = [_person(p, f"people[{j}]", camera, frame, time) for j, p in enumerate(people)]
+    sent = obj.get("sent")
+    sent_f = _num(sent, "sent") if sent is not None else float("nan")
+    return CameraMessage(camera, frame, time, ests, sent=sent_f, received=received)
+
+
+def encode_tracks(frame: int, time: float, rows: list[dict]) -> bytes:
+    """The JSON payload of one fused frame's tracks (rows as positions.csv objects)."""
+    d = {"format": TRACKS_FORMAT, "frame": int(frame), "time": _r(time, 6), "tracks": rows}
+    return json.dumps(d, separators=(",", ":"), allow_nan=False, default=_json_default).encode()
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")

@@ -1,0 +1,282 @@
+"""MQTT transport (paho-mqtt 2.x, callback API version 2): broker URLs, the edge-node publisher, the aggregator's
+subscriber.
+
+Both sides connect asynchronously and let paho's network thread reconnect with exponential backoff
+(``mqtt.reconnect_min`` doubling up to ``mqtt.reconnect_max``); the subscriber re-subscribes on every
+(re)connection, so a broker restart without persistence is survived. Nothing here raises on broker loss after
+construction: the publisher counts what it could not hand over, the subscriber simply receives nothing.
+
+URLs: ``mqtt://[user:pass@]host[:port][/topic]`` (default port 1883), ``mqtts://`` (TLS, default 8883); ``tcp://``
+and ``ssl://`` are accepted as aliases. The path is the topic (``{camera}`` is replaced by the camera id).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import queue
+import ssl
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any
+from urllib.parse import unquote, urlsplit
+
+from occpos.errors import InputError, SourceError
+from occpos.estimate.records import PersonEstimate
+from occpos.fuse.messages import encode_estimates
+
+log = logging.getLogger("occpos.mqtt")
+
+_SCHEMES = {"mqtt": (1883, False), "tcp": (1883, False), "mqtts": (8883, True), "ssl": (8883, True)}
+_MAX_QUEUED = 1000  # messages paho keeps while disconnected (QoS > 0): ~100 s of one camera at 10 fps
+
+
+@dataclass
+class BrokerURL:
+    host: str
+    port: int
+    topic: str
+    tls: bool
+    username: str | None = None
+    password: str | None = None
+
+    def __str__(self) -> str:
+        scheme = "mqtts" if self.tls else "mqtt"
+        return f"{scheme}://{self.host}:{self.port}/{self.topic}"
+
+
+def parse_url(url: str, default_topic: str = "") -> BrokerURL:
+    """``mqtt://[user:pass@]host[:port][/topic]`` -> :class:`BrokerURL`; :class:`InputError` when malformed."""
+    try:
+        parts = urlsplit(url)
+        port = parts.port
+    except ValueError as exc:
+        raise InputError(f"broker URL {url!r}: {exc}") from None
+    if parts.scheme not in _SCHEMES:
+        raise InputError(f"broker URL {url!r}: expected mqtt://HOST[:PORT][/TOPIC] (or mqtts://)")
+    if not parts.hostname:
+        raise InputError(f"broker URL {url!r}: missing host")
+    default_port, tls = _SCHEMES[parts.scheme]
+    topic = unquote(parts.path.lstrip("/")) or default_topic
+    if parts.query or parts.fragment:
+        raise InputError(f"broker URL {url!r}: unexpected '?' or '#' part (quote '#' wildcards as %23)")
+    return BrokerURL(parts.hostname, port or default_port, topic, tls,
+                     unquote(parts.username) if parts.username else None,
+                     unquote(parts.password) if parts.password else None)
+
+
+def _client(client_id: str, cfg: Any, username: str | None, password: str | None, tls_ca: str | None,
+            tls: bool) -> Any:
+    import paho.mqtt.client as mqtt
+
+    c = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, client_id=client_id, clean_session=True,
+                    protocol=mqtt.MQTTv311)
+    if username is not None:
+        c.username_pw_set(username, password)
+    if tls or tls_ca:
+        if tls_ca and not os.path.isfile(tls_ca):
+            raise InputError(f"{tls_ca}: TLS CA file not found")
+        c.tls_set(ca_certs=tls_ca or None, cert_reqs=ssl.CERT_REQUIRED)
+    c.reconnect_delay_set(cfg.reconnect_min, cfg.reconnect_max)
+    c.max_queued_messages_set(_MAX_QUEUED)
+    return c
+
+
+def _reason(rc: Any) -> str:
+    return str(getattr(rc, "getName", lambda: rc)())
+
+
+class _Connection:
+    """Connection state shared by publisher and subscriber (callbacks run in paho's thread)."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.connected = threading.Event()
+        self.connects = 0
+        self.disconnects = 0
+        self.refused: str | None = None
+
+    def on_connect(self, client: Any, userdata: Any, flags: Any, rc: Any, properties: Any = None) -> None:
+        if getattr(rc, "is_failure", False):
+            self.refused = _reason(rc)
+            log.warning("%s: broker refused the connection: %s", self.name, self.refused)
+            return
+        self.refused = None
+        self.connects += 1
+        self.connected.set()
+        if self.connects > 1:
+            log.info("%s: reconnected to the broker", self.name)
+
+    def on_disconnect(self, client: Any, userdata: Any, flags: Any, rc: Any, properties: Any = None) -> None:
+        if self.connected.is_set():
+            self.disconnects += 1
+            log.warning("%s: disconnected from the broker (%s); reconnecting with backoff", self.name, _reason(rc))
+        self.connected.clear()
+
+
+def _start(c: Any, url: BrokerURL, cfg: Any, name: str) -> None:
+    try:
+        c.connect_async(url.host, url.port, keepalive=max(1, int(round(cfg.keepalive))))
+    except (OSError, ValueError) as exc:
+        raise SourceError(f"broker {url.host}:{url.port}: cannot connect ({exc})") from None
+    c.loop_start()
+
+
+class EstimatePublisher:
+    """Publishes one JSON message (``occpos-estimates/1``, see :mod:`occpos.fuse.messages`) per camera frame.
+
+    ``url`` is ``mqtt://HOST:PORT/TOPIC`` (``{camera}`` in TOPIC is replaced; no topic = ``occpos/<camera>/people``).
+    ``clock_offset`` (s) is added to every capture time (per-camera clock correction). :meth:`publish` never
+    raises on broker loss: with QoS > 0, paho queues up to 1000 messages while reconnecting; QoS 0 messages
+    sent while disconnected are dropped (counted in :attr:`dropped`).
+    """
+
+    def __init__(self, url: str, camera: str, cfg: Any, *, username: str | None = None,
+                 password: str | None = None, tls_ca: str | None = None, include_keypoints: bool = True,
+                 clock_offset: float = 0.0, wait_connected: float = 0.0) -> None:
+        self.url = parse_url(url, default_topic="occpos/{camera}/people")
+        self.topic = self.url.topic.replace("{camera}", camera)
+        if any(ch in self.topic for ch in "+#") or not self.topic:
+            raise InputError(f"broker URL {url!r}: a publish topic cannot contain MQTT wildcards")
+        self.camera, self.cfg = camera, cfg
+        self.include_keypoints = include_keypoints
+        self.clock_offset = float(clock_offset)
+        self.qos = int(cfg.qos)
+        if self.qos not in (0, 1, 2):
+            raise InputError(f"mqtt.qos: expected 0, 1 or 2, got {cfg.qos}")
+        self.sent = 0
+        self.dropped = 0
+        self.bytes = 0
+        self._conn = _Connection(f"publisher {camera}")
+        self._client = _client(f"occpos-node-{camera}-{os.getpid()}-{id(self) & 0xFFFF:x}", cfg,
+                               username if username is not None else self.url.username,
+                               password if password is not None else self.url.password, tls_ca, self.url.tls)
+        self._client.on_connect = self._conn.on_connect
+        self._client.on_disconnect = self._conn.on_disconnect
+        _start(self._client, self.url, cfg, self._conn.name)
+        if wait_connected > 0:
+            self.wait_connected(wait_connected)
+
+    @property
+    def connected(self) -> bool:
+        return self._conn.connected.is_set()
+
+    def wait_connected(self, timeout: float) -> bool:
+        """Block up to ``timeout`` s for the first connection; True when connected."""
+        return self._conn.connected.wait(timeout)
+
+    def publish(self, frame: int, time_s: float, estimates: list[PersonEstimate]) -> None:
+        """Publish this frame's estimates (capture time ``time_s`` + clock offset); never raises on broker loss."""
+        payload = encode_estimates(self.camera, frame, time_s + self.clock_offset, estimates,
+                                   include_keypoints=self.include_keypoints, sent=time.time())
+        self.publish_payload(payload)
+
+    def publish_payload(self, payload: bytes) -> None:
+        """Publish raw bytes on the topic (also used by tests to inject malformed messages)."""
+        if self.qos == 0 and not self.connected:
+            self.dropped += 1
+            return
+        try:
+            info = self._client.publish(self.topic, payload, qos=self.qos)
+        except (OSError, ValueError, RuntimeError) as exc:  # paho raises ValueError on oversized topics etc.
+            log.warning("publisher %s: publish failed (%s)", self.camera, exc)
+            self.dropped += 1
+            return
+        if info.rc not in (0, 4):  # 0 success, 4 MQTT_ERR_NO_CONN: queued for the reconnection (QoS > 0)
+            self.dropped += 1
+            return
+        self.sent += 1
+        self.bytes += len(payload)
+
+    def flush(self, timeout: float = 5.0) -> bool:
+        """Wait until paho has handed every queued message to the broker (True) or ``timeout`` s passed."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if not self._client._out_messages and self.connected:  # noqa: SLF001 - paho has no public query
+                return True
+            time.sleep(0.02)
+        return False
+
+    def close(self) -> None:
+        try:
+            self.flush(timeout=2.0)
+            self._client.disconnect()
+        finally:
+            self._client.loop_stop()
+
+    def __enter__(self) -> EstimatePublisher:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+@dataclass
+class Received:
+    topic: str
+    payload: bytes
+    received: float  # wall clock (s, time.time())
+
+
+class Subscriber:
+    """Subscribes to ``topic`` and hands every message to a thread-safe queue (:meth:`get`).
+
+    Re-subscribes on each (re)connection; the queue is bounded (``maxsize`` messages): when the consumer falls
+    behind, the newest messages are dropped and counted in :attr:`overflow` (stale data is useless live).
+    """
+
+    def __init__(self, url: str, topic: str | None, cfg: Any, *, username: str | None = None,
+                 password: str | None = None, tls_ca: str | None = None, name: str = "aggregator",
+                 maxsize: int = 100_000) -> None:
+        self.url = parse_url(url, default_topic="occpos/+/people")
+        self.topic = topic or self.url.topic
+        self.cfg = cfg
+        self.qos = int(cfg.qos)
+        self.queue: queue.Queue[Received] = queue.Queue(maxsize=maxsize)
+        self.overflow = 0
+        self._conn = _Connection(name)
+        self._client = _client(f"occpos-{name}-{os.getpid()}-{id(self) & 0xFFFF:x}", cfg,
+                               username if username is not None else self.url.username,
+                               password if password is not None else self.url.password, tls_ca, self.url.tls)
+        self._client.on_connect = self._on_connect
+        self._client.on_disconnect = self._conn.on_disconnect
+        self._client.on_message = self._on_message
+        _start(self._client, self.url, cfg, name)
+
+    @property
+    def connection(self) -> _Connection:
+        return self._conn
+
+    def _on_connect(self, client: Any, userdata: Any, flags: Any, rc: Any, properties: Any = None) -> None:
+        self._conn.on_connect(client, userdata, flags, rc, properties)
+        if not getattr(rc, "is_failure", False):
+            client.subscribe(self.topic, qos=self.qos)
+
+    def _on_message(self, client: Any, userdata: Any, msg: Any) -> None:
+        try:
+            self.queue.put_nowait(Received(msg.topic, bytes(msg.payload), time.time()))
+        except queue.Full:
+            self.overflow += 1
+
+    def wait_connected(self, timeout: float) -> bool:
+        return self._conn.connected.wait(timeout)
+
+    def get(self, timeout: float) -> Received | None:
+        try:
+            return self.queue.get(timeout=timeout)
+        except queue.Empty:
+            return None
+
+    def publish(self, topic: str, payload: bytes) -> None:
+        """Publish on the same connection (fused tracks); never raises on broker loss."""
+        try:
+            self._client.publish(topic, payload, qos=self.qos)
+        except (OSError, ValueError, RuntimeError) as exc:
+            log.warning("%s: publish failed (%s)", self._conn.name, exc)
+
+    def close(self) -> None:
+        try:
+            self._client.disconnect()
+        finally:
+            self._client.loop_stop()
