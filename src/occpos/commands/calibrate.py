@@ -79,6 +79,59 @@ def intrinsics(
     typer.echo(f"wrote {out} and {rep_path}" + (f"; debug images in {debug}" if debug else ""))
 
 
+@calibrate_app.command("extrinsics")
+def extrinsics(
+    camera: Path = typer.Option(..., "--camera", help="Camera file with intrinsics (pixels)."),
+    landmarks: Path = typer.Option(..., "--landmarks", help="LANDMARKS.csv: id,x,y[,z] in world metres "
+                                   "(z up, floor z = 0)."),
+    points: Path = typer.Option(..., "--points", help="POINTS.csv: id,u,v in pixels of the original image."),
+    out: Path = typer.Option(..., "-o", "--output", help="Camera file to write (intrinsics + pose)."),
+    image: Path = typer.Option(None, "--image", help="A frame of this camera (checks its size; background of the "
+                               "debug image)."),
+    debug: Path = typer.Option(None, "--debug", help="Folder for the debug image (needs --image): landmarks, "
+                               "reprojections, 1 m floor grid, world axes."),
+    ransac: bool = typer.Option(False, "--ransac", help="RANSAC over the points; outliers are reported and not "
+                                "used."),
+    ransac_px: float = typer.Option(8.0, "--ransac-px", help="RANSAC inlier threshold (pixels)."),
+    rescale: bool = typer.Option(False, "--rescale", help="Scale K when --image has another size (same aspect "
+                                 "ratio)."),
+    report: Path = typer.Option(None, "--report", help="JSON report path (default: OUT stem + "
+                                ".extrinsics.json)."),
+) -> None:
+    """Camera pose (metres) from floor landmarks and their pixels; per-landmark errors (px, mm) and leave-one-out."""
+    from occpos.camera.extrinsics import calibrate_extrinsics, draw_debug, format_table
+    from occpos.camera.intrinsics import write_json
+    from occpos.camera.io import load_camera
+    from occpos.errors import InputError
+
+    cam = load_camera(camera)
+    frame = None
+    if image is not None:
+        import cv2
+
+        frame = cv2.imread(str(image), cv2.IMREAD_COLOR)
+        if frame is None:
+            raise InputError(f"{image}: cannot read as an image")
+        cam = cam.check_size((frame.shape[1], frame.shape[0]), rescale=rescale, source=f"{image}")
+    if debug is not None and frame is None:
+        raise InputError("--debug needs --image FRAME to draw on")
+    res = calibrate_extrinsics(cam, landmarks, points, ransac=ransac, ransac_px=ransac_px)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    res.camera.save(out)
+    rep_path = report or _sidecar(out, "extrinsics")
+    write_json(rep_path, res.report)
+    if debug is not None:
+        import cv2
+
+        debug.mkdir(parents=True, exist_ok=True)
+        dbg = debug / f"{out.stem}_extrinsics.jpg"
+        cv2.imwrite(str(dbg), draw_debug(res.camera, frame, res.report, res.corr))
+    typer.echo(format_table(res.report))
+    for w in res.warnings:
+        typer.echo(f"warning: {w}", err=True)
+    typer.echo(f"wrote {out} and {rep_path}" + (f"; debug image in {debug}" if debug else ""))
+
+
 def register(app: typer.Typer) -> None:
     """Add ``occpos calibrate`` with its sub-commands."""
     app.add_typer(calibrate_app, name="calibrate")
