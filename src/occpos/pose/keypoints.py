@@ -51,9 +51,11 @@ class Person:
             self.bbox = np.asarray(self.bbox, dtype=np.float64).reshape(4)
 
     def to_json(self) -> dict:
+        kp = self.keypoints
+        ok = np.all(np.isfinite(kp), axis=1)  # NaN/inf (e.g. an undetected point) -> [0, 0, 0]: valid JSON
+        kp = np.where(ok[:, None], kp, 0.0)
         d: dict[str, Any] = {
-            "keypoints": [[round(float(u), 2), round(float(v), 2), round(float(c), 4)]
-                          for u, v, c in self.keypoints],
+            "keypoints": [[round(float(u), 2), round(float(v), 2), round(float(c), 4)] for u, v, c in kp],
             "score": round(float(self.score), 4),
         }
         if self.bbox is not None:
@@ -177,16 +179,20 @@ def iter_keypoints(path: str | Path, on_error: str = "fail", stats: ReadStats | 
     path = Path(path)
     stats = stats if stats is not None else ReadStats()
     try:
-        fh = path.open("r", encoding="utf-8")
+        fh = path.open("rb")  # decoded per line, so a non-UTF-8 line is reported with its number
     except OSError as exc:
         raise InputError(f"{path}: cannot read keypoints file ({exc.strerror})") from None
     with fh:
-        for lineno, line in enumerate(fh, start=1):
+        for lineno, raw in enumerate(fh, start=1):
             stats.lines += 1
-            if not line.strip():
+            if not raw.strip():
                 continue
             where = f"{path}:{lineno}"
             try:
+                try:
+                    line = raw.decode("utf-8")
+                except UnicodeDecodeError:
+                    raise InputError(f"{where}: not UTF-8 text") from None
                 try:
                     obj = json.loads(line)
                 except json.JSONDecodeError as exc:
@@ -202,9 +208,10 @@ def iter_keypoints(path: str | Path, on_error: str = "fail", stats: ReadStats | 
             yield frame
 
 
-def read_keypoints(path: str | Path, on_error: str = "fail") -> list[FrameKeypoints]:
-    """All frames of a keypoints JSONL file (see :func:`iter_keypoints`)."""
-    return list(iter_keypoints(path, on_error))
+def read_keypoints(path: str | Path, on_error: str = "fail", stats: ReadStats | None = None
+                   ) -> list[FrameKeypoints]:
+    """All frames of a keypoints JSONL file (see :func:`iter_keypoints`; ``stats`` counts skipped lines)."""
+    return list(iter_keypoints(path, on_error, stats))
 
 
 class KeypointsWriter:
