@@ -132,6 +132,35 @@ def extrinsics(
     typer.echo(f"wrote {out} and {rep_path}" + (f"; debug image in {debug}" if debug else ""))
 
 
+@calibrate_app.command("pick")
+def pick(
+    image: Path = typer.Option(..., "--image", help="Frame of the camera (original resolution, pixels)."),
+    landmarks: Path = typer.Option(..., "--landmarks", help="LANDMARKS.csv: id,x,y[,z] in metres."),
+    out: Path = typer.Option(..., "-o", "--output", help="POINTS.csv to write: id,u,v in original pixels."),
+    port: int = typer.Option(0, "--port", min=0, max=65535, help="Local port (0 = any free port); the page is "
+                             "served on 127.0.0.1 only."),
+    no_browser: bool = typer.Option(False, "--no-browser", help="Only print the address; do not open a browser."),
+    timeout: float = typer.Option(0.0, "--timeout", min=0.0, help="Give up after this many seconds (0 = wait "
+                                  "until saved or Ctrl-C)."),
+) -> None:
+    """Click each landmark on the frame in a local web page; writes POINTS.csv (pixels) and exits."""
+    from occpos.camera.pick import PickServer
+    from occpos.errors import InputError
+
+    server = PickServer(image, landmarks, out, port=port)
+    server.start()
+    typer.echo(f"pick {len(server.landmarks.ids)} landmarks on {image} at {server.url} "
+               "(click each in turn; u = undo, s = skip, +/- zoom, Enter = save)")
+    if not no_browser:
+        import webbrowser
+
+        webbrowser.open(server.url)
+    written = server.wait(timeout or None)
+    if written is None:
+        raise InputError(f"no points saved within {timeout:g} s; {out} not written")
+    typer.echo(f"wrote {written}")
+
+
 def register(app: typer.Typer) -> None:
     """Add ``occpos calibrate`` with its sub-commands."""
     app.add_typer(calibrate_app, name="calibrate")
