@@ -1,0 +1,226 @@
+"""PoseModel on the bundled ONNX model: integrity, reference agreement (frozen Ultralytics output), ROI, CLI."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import shared_path
+from occpos.errors import InputError
+from occpos.pose.manifest import default_model_path, read_manifest, sha256_file
+from occpos.pose.model import PoseModel, parse_imgsz
+
+FIXTURE = Path(__file__).resolve().parent / "fixtures" / "ultralytics_pets.json"
+
+
+@pytest.fixture(scope="module")
+def model_1280():
+    return PoseModel(imgsz=(1280, 960), rect=False)
+
+
+@pytest.fixture(scope="module")
+def pets_frames():
+    """Frames of the PETS video by index (only those the fixture needs + a few)."""
+    import cv2
+
+    video = shared_path("pets2009-s2l1", "video", "vtest.avi")
+    want = {f["frame"] for f in json.loads(FIXTURE.read_text())["frames"]}
+    cap = cv2.VideoCapture(str(video))
+    out, i = {}, 0
+    while len(out) < len(want):
+        ok, img = cap.read()
+        assert ok, f"could not read frame {i} of {video}"
+        if i in want:
+            out[i] = img
+        i += 1
+    cap.release()
+    return out
+
+
+def test_bundled_model_matches_manifest():
+    path = default_model_path()
+    man = read_manifest(path)
+    assert man is not None and man["file"] == path.name
+    assert sha256_file(path) == man["sha256"] and path.stat().st_size == man["bytes"]
+    assert man["license"] == "AGPL-3.0"
+    assert (path.parent / man["license_file"]).is_file()
+
+
+def test_info_reports_layout_licence_and_provider():
+    m = PoseModel(imgsz=(640, 480))
+    d = m.info()
+    assert d["layout"]["kind"] == "grid" and d["layout"]["num_keypoints"] == 17
+    assert d["license"] == "AGPL-3.0" and d["bundled"] and d["dynamic_input"]
+    assert d["providers"] == ["CPUExecutionProvider"]
+    assert d["inputs"][0]["shape"][1] == 3 and d["metadata"]["task"] == "pose"
+
+
+def _iou(a, b):
+    lt, rb = np.maximum(a[:2], b[:2]), np.minimum(a[2:], b[2:])
+    inter = np.prod(np.clip(rb - lt, 0, None))
+    return inter / (np.prod(a[2:] - a[:2]) + np.prod(b[2:] - b[:2]) - inter)
+
+
+def test_agrees_with_frozen_ultralytics_reference(model_1280, pets_frames):
+    """Ultralytics' predictor (torch, .pt) output frozen by scripts/compare_pose_reference.py --freeze."""
+    ref = json.loads(FIXTURE.read_text())
+    assert tuple(ref["imgsz"]) == model_1280.imgsz and ref["rect"] is False
+    model_1280.conf, model_1280.iou = ref["conf"], ref["iou"]
+    dists = []
+    for f in ref["frames"]:
+        img = pets_frames[f["frame"]]
+        if f["crop"]:
+            x0, y0, x1, y1 = f["crop"]
+            img = np.ascontiguousarray(img[y0:y1, x0:x1])
+        people = model_1280(img)
+        assert len(people) == len(f["boxes"]), f["image"]  # same people found
+        for box, score, kp in zip(f["boxes"], f["scores"], f["keypoints"], strict=True):
+            best = max(people, key=lambda p: _iou(p.bbox, np.array(box)))
+            assert _iou(best.bbox, np.array(box)) > 0.95
+            assert abs(best.score - score) < 0.01
+            dists.append(np.hypot(*(best.keypoints[:, :2] - np.array(kp)[:, :2]).T))
+            np.testing.assert_allclose(best.keypoints[:, 2], np.array(kp)[:, 2], atol=0.01)
+    d = np.concatenate(dists)
+    assert np.median(d) <= 0.05 and d.max() <= 1.0  # measured: ~1e-5 px (float noise, torch vs onnxruntime)
+
+
+def test_roi_results_are_in_frame_pixels(model_1280, pets_frames):
+    img = pets_frames[264]
+    full = model_1280(img)
+    roi = (300, 150, 768, 450)
+    part = model_1280(img, roi=roi)
+    assert part and len(part) <= len(full)
+    for p in part:
+        assert roi[0] <= p.bbox[0] and p.bbox[2] <= roi[2] and roi[1] <= p.bbox[1] and p.bbox[3] <= roi[3]
+    # people well inside the ROI are found at the same place as in the full frame (same scale, other padding)
+    inner = [p for p in full if p.bbox[0] > roi[0] + 20 and p.bbox[2] < roi[2] - 20 and p.bbox[1] > roi[1] + 20
+             and p.bbox[3] < roi[3] - 20]
+    assert inner
+    for p in inner:
+        q = max(part, key=lambda r: _iou(r.bbox, p.bbox))
+        assert _iou(q.bbox, p.bbox) > 0.8
+        vis = p.keypoints[:, 2] > 0.5
+        assert np.median(np.hypot(*(q.keypoints[vis, :2] - p.keypoints[vis, :2]).T)) < 2.0
+    assert model_1280.last_timing["inference"] > 0
+
+
+def test_keypoint_conf_zeroes_low_confidence(pets_frames):
+    img = pets_frames[264]
+    m = PoseModel(imgsz=(1280, 960), keypoint_conf=0.5)
+    people = m(img)
+    c = np.concatenate([p.keypoints[:, 2] for p in people])
+    assert np.all((c == 0) | (c >= 0.5)) and np.any(c == 0)
+
+
+def test_bad_model_inputs(tmp_path):
+    with pytest.raises(InputError, match="not found"):
+        PoseModel(tmp_path / "missing.onnx")
+    junk = tmp_path / "junk.onnx"
+    junk.write_bytes(b"not a model")
+    with pytest.raises(InputError, match="not a loadable ONNX model"):
+        PoseModel(junk)
+    with pytest.raises(InputError, match="multiples"):
+        PoseModel(imgsz=(1000, 750))
+    with pytest.raises(InputError, match="conf"):
+        PoseModel(conf=1.5)
+    m = PoseModel(imgsz=(320, 320))
+    with pytest.raises(InputError, match="uint8"):
+        m(np.zeros((10, 10), np.uint8))
+    with pytest.raises(InputError, match="overlap"):
+        m(np.zeros((100, 100, 3), np.uint8), roi=(200, 200, 300, 300))
+    assert m(np.full((240, 320, 3), 114, np.uint8)) == []  # a blank frame: nobody
+
+
+def test_parse_imgsz():
+    assert parse_imgsz("1280x960") == (1280, 960)
+    assert parse_imgsz("640") == (640, 640)
+    assert parse_imgsz([960, 736]) == (960, 736)
+    for bad in ("x", "0x10", "1x2x3"):
+        with pytest.raises(InputError):
+            parse_imgsz(bad)
+
+
+def test_from_config():
+    from occpos.config import config_from_dict
+
+    cfg = config_from_dict({"pose": {"imgsz": [640, 480], "conf": 0.4, "intra_op_threads": 1, "rect": False}})
+    m = PoseModel.from_config(cfg.pose)
+    assert m.imgsz == (640, 480) and m.conf == 0.4 and m.threads == (1, 1) and m.rect is False
+
+
+# ------------------------------------------------------------------------------------------------ CLI
+def _occpos(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "occpos.cli", *args], capture_output=True, text=True,
+                          timeout=120, **kw)
+
+
+def test_cli_model_info():
+    r = _occpos("model", "info")
+    assert r.returncode == 0, r.stderr
+    assert "AGPL-3.0" in r.stdout and sha256_file(default_model_path()) in r.stdout and "grid" in r.stdout
+    r = _occpos("model", "info", "--json")
+    assert json.loads(r.stdout)["layout"]["kind"] == "grid"
+
+
+def test_cli_pose_on_video_and_folder(tmp_path):
+    import cv2
+
+    from occpos.pose.keypoints import read_keypoints
+
+    video = shared_path("pets2009-s2l1", "video", "vtest.avi")
+    out = tmp_path / "kp.jsonl"
+    r = _occpos("pose", str(video), "-o", str(out), "--max-frames", "3", "--imgsz", "960x736")
+    assert r.returncode == 0, r.stderr
+    frames = read_keypoints(out)
+    assert [f.frame for f in frames] == [0, 1, 2] and (frames[0].width, frames[0].height) == (768, 576)
+    assert sum(len(f.people) for f in frames) > 0 and frames[0].source == "vtest.avi"
+    # a folder of images (two PETS frames as JPEG)
+    cap = cv2.VideoCapture(str(video))
+    folder = tmp_path / "imgs"
+    folder.mkdir()
+    for i in range(2):
+        ok, img = cap.read()
+        cv2.imwrite(str(folder / f"f{i}.jpg"), img)
+    cap.release()
+    out2 = tmp_path / "kp2.jsonl"
+    r = _occpos("pose", str(folder), "-o", str(out2), "--imgsz", "960x736", "--roi", "0,50,768,576")
+    assert r.returncode == 0, r.stderr
+    frames2 = read_keypoints(out2)
+    assert len(frames2) == 2 and all(p.bbox[1] >= 50 for f in frames2 for p in f.people)
+
+
+def test_cli_pose_errors(tmp_path):
+    video = shared_path("pets2009-s2l1", "video", "vtest.avi")
+    r = _occpos("pose", str(video), "-o", str(tmp_path / "x.jsonl"), "--roi", "5,5,1")
+    assert r.returncode == 3 and "--roi" in r.stderr and "Traceback" not in r.stderr
+    r = _occpos("pose", str(video), "-o", str(tmp_path / "x.jsonl"), "--floor-area", "0,0,1,1")
+    assert r.returncode == 3 and "--camera" in r.stderr
+    r = _occpos("pose", str(tmp_path / "nope.avi"), "-o", str(tmp_path / "x.jsonl"))
+    assert r.returncode == 4 and "nope.avi" in r.stderr
+
+
+def test_cli_pose_interrupt_leaves_complete_file(tmp_path):
+    from occpos.pose.keypoints import read_keypoints
+
+    video = shared_path("pets2009-s2l1", "video", "vtest.avi")
+    out = tmp_path / "kp.jsonl"
+    proc = subprocess.Popen([sys.executable, "-m", "occpos.cli", "pose", str(video), "-o", str(out), "--imgsz",
+                             "320x256"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (not out.exists() or out.read_text().count("\n") < 3):
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err
+    frames = read_keypoints(out)  # every line parses
+    assert 3 <= len(frames) < 795
+    assert out.read_text().endswith("\n")
