@@ -168,9 +168,11 @@ def plot_error_over_time(res: dict, path: str | Path, fps_gap: float = 1.0) -> P
     return _save(img, path)
 
 
-def line_walks(res: dict, min_length: float = 2.0, max_dev: float = 0.05) -> list[dict]:
-    """Truth trajectories that are straight lines: principal-axis spread <= ``max_dev`` (m) over >= ``min_length``
-    (m). Returns {id, point (2,), direction (2,), normal (2,)}."""
+def line_walks(res: dict, min_length: float = 2.0, max_dev: float = 0.05, max_angle_deg: float = 5.0
+               ) -> list[dict]:
+    """Truth trajectories that are straight walks along a world axis (the thesis' x = 5.0 m line): spread
+    across the principal axis <= ``max_dev`` (m), length >= ``min_length`` (m), direction within
+    ``max_angle_deg`` of the x or y axis. Returns {id, point (2,), direction (2,), normal (2,)}."""
     gt = res["_gt"]
     out = []
     for g in sorted(set(gt["id"].tolist())):
@@ -182,8 +184,9 @@ def line_walks(res: dict, min_length: float = 2.0, max_dev: float = 0.05) -> lis
         _, s, vt = np.linalg.svd(P - c, full_matrices=False)
         along = (P - c) @ vt[0]
         across = (P - c) @ vt[1]
-        if along.max() - along.min() >= min_length and np.abs(across).max() <= max_dev:
-            d = vt[0] if abs(vt[0][1]) >= abs(vt[0][0]) else vt[0]
+        d = vt[0]
+        ang = np.degrees(np.arctan2(min(abs(d[0]), abs(d[1])), max(abs(d[0]), abs(d[1]))))
+        if along.max() - along.min() >= min_length and np.abs(across).max() <= max_dev and ang <= max_angle_deg:
             if (abs(d[1]) >= abs(d[0]) and d[1] < 0) or (abs(d[0]) > abs(d[1]) and d[0] < 0):
                 d = -d
             out.append({"id": g, "point": c, "direction": d, "normal": np.array([d[1], -d[0]])})

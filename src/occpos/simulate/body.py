@@ -84,8 +84,8 @@ class Body:
                    forward=FORWARD * height / NOMINAL_HEIGHT, arm_swing=arm_swing)
 
     def keypoints(self, xy: np.ndarray, heading: np.ndarray, phase: np.ndarray, walking: np.ndarray,
-                  stride: float) -> np.ndarray:
-        """(F, 2) m, (F,) rad, (F,) rad, (F,) bool -> (F, 17, 3) world keypoints in metres."""
+                  stride: float | np.ndarray) -> np.ndarray:
+        """(F, 2) m, (F,) rad, (F,) rad, (F,) bool, stride scalar or (F,) m -> (F, 17, 3) world keypoints (m)."""
         amp = np.where(walking, stride / 4.0, 0.0)[:, None]                      # (F, 1) m
         s = np.sin(phase)[:, None]
         c = np.cos(phase)[:, None]

@@ -53,22 +53,46 @@ def segment_hits_planes(center: np.ndarray, points: np.ndarray, a: np.ndarray, b
     return cross & within
 
 
-def occluded(center: np.ndarray, points: np.ndarray, occluders: Sequence[Occluder]) -> np.ndarray:
-    """(3,) camera centre, (..., 3) world points -> (...,) bool: hidden by any occluder."""
+def _active(occ: Occluder, times: np.ndarray | None, n: int) -> np.ndarray:
+    """(n,) bool: occluder present at each point's time (always when it has no windows or times is None)."""
+    wins = occ.windows if occ.windows is not None else (None if occ.active is None else [occ.active])
+    if wins is None or times is None:
+        return np.ones(n, bool)
+    act = np.zeros(n, bool)
+    for t0, t1 in wins:
+        act |= (times >= t0) & (times <= t1)
+    return act
+
+
+def occluded(center: np.ndarray, points: np.ndarray, occluders: Sequence[Occluder],
+             times: np.ndarray | None = None) -> np.ndarray:
+    """(3,) camera centre, (..., 3) world points [, (...,) times s] -> (...,) bool: hidden by an occluder.
+
+    Occluders with presence windows (``active`` / ``during_visit``) only hide points whose time lies inside.
+    """
     pts = np.asarray(points, float)
     shape = pts.shape[:-1]
     flat = pts.reshape(-1, 3)
+    tflat = None if times is None else np.broadcast_to(np.asarray(times, float), shape).reshape(-1)
     hidden = np.zeros(flat.shape[0], bool)
+    finite = np.isfinite(flat).all(axis=1)
+    if not finite.any() or not occluders:
+        return hidden.reshape(shape)
+    fp = flat[finite]
+    tf = None if tflat is None else tflat[finite]
     boxes = [o for o in occluders if o.kind == "box"]
     planes = [o for o in occluders if o.kind == "plane"]
-    finite = np.isfinite(flat).all(axis=1)
-    if boxes and finite.any():
+    hit = np.zeros(fp.shape[0], bool)
+    if boxes:
         lo = np.stack([o.lo for o in boxes])
         hi = np.stack([o.hi for o in boxes])
-        hidden[finite] |= segment_hits_boxes(center, flat[finite], lo, hi).any(axis=1)
-    if planes and finite.any():
+        act = np.stack([_active(o, tf, fp.shape[0]) for o in boxes], axis=1)
+        hit |= (segment_hits_boxes(center, fp, lo, hi) & act).any(axis=1)
+    if planes:
         a = np.stack([o.a for o in planes])
         b = np.stack([o.b for o in planes])
         z = np.array([o.z for o in planes])
-        hidden[finite] |= segment_hits_planes(center, flat[finite], a, b, z).any(axis=1)
+        act = np.stack([_active(o, tf, fp.shape[0]) for o in planes], axis=1)
+        hit |= (segment_hits_planes(center, fp, a, b, z) & act).any(axis=1)
+    hidden[finite] = hit
     return hidden.reshape(shape)

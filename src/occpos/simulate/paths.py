@@ -2,7 +2,8 @@
 
 A walking person faces the walking direction; a standing person keeps the last heading; turning segments
 change the heading linearly. The gait phase is the walked distance divided by the stride length
-(``phase = 2 pi s / stride``), so a stride is one full left + right cycle.
+(``phase = 2 pi s / stride``, accumulated per walk so strides may change), so a stride is one full
+left + right cycle.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ class Timeline:
     """Segments of one person, arrays of shape (S,) / (S, 2).
 
     t0, t1: segment start/end (s); p0, p1: (S, 2) floor positions (m); h0, h1: headings (rad);
-    walking: (S,) bool; s0: walked distance at t0 (m).
+    walking: (S,) bool; s0: walked distance at t0 (m); phase0: gait phase at t0 (rad); stride: (S,) m.
     """
 
     t0: np.ndarray
@@ -31,6 +32,8 @@ class Timeline:
     h1: np.ndarray
     walking: np.ndarray
     s0: np.ndarray
+    phase0: np.ndarray
+    stride: np.ndarray
     end: float                 # s, end of the last step
     appear: float              # s
     leave: bool
@@ -40,7 +43,7 @@ class Timeline:
 @dataclass
 class PathSample:
     """One person sampled at F times: xy (F, 2) m, heading (F,) rad, walking (F,) bool, phase (F,) rad,
-    speed (F,) m/s, present (F,) bool."""
+    speed (F,) m/s, present (F,) bool, stride (F,) m."""
 
     xy: np.ndarray
     heading: np.ndarray
@@ -48,51 +51,54 @@ class PathSample:
     phase: np.ndarray
     speed: np.ndarray
     present: np.ndarray
+    stride: np.ndarray
 
 
 def build_timeline(person: PersonSpec) -> Timeline:
     """Turn the path steps into segments starting at ``person.appear``."""
     t, pos, h, s = person.appear, person.start.astype(float).copy(), float(person.heading), 0.0
+    ph = 0.0
     rows: list[tuple] = []
     visits: list[tuple[str, float, float]] = []
 
-    def walk_to(target: np.ndarray, speed: float) -> None:
-        nonlocal t, pos, h, s
+    def walk_to(target: np.ndarray, speed: float, stride: float) -> None:
+        nonlocal t, pos, h, s, ph
         d = float(np.linalg.norm(target - pos))
         if d < 1e-9:
             return
         h = math.atan2(target[1] - pos[1], target[0] - pos[0])
         dt = d / speed
-        rows.append((t, t + dt, pos.copy(), target.copy(), h, h, True, s))
-        t, pos, s = t + dt, target.copy(), s + d
+        rows.append((t, t + dt, pos.copy(), target.copy(), h, h, True, s, ph, stride))
+        t, pos, s, ph = t + dt, target.copy(), s + d, ph + 2 * math.pi * d / stride
 
     def stand(duration: float, turn: float) -> None:
         nonlocal t, h
         if duration <= 0:
             return
-        rows.append((t, t + duration, pos.copy(), pos.copy(), h, h + turn, False, s))
+        rows.append((t, t + duration, pos.copy(), pos.copy(), h, h + turn, False, s, ph, person.stride))
         t, h = t + duration, h + turn
 
     for st in person.steps:
         speed = st.speed if st.speed is not None else person.speed
         if st.kind == "to":
-            walk_to(st.target, speed)
+            walk_to(st.target, speed, st.stride or person.stride)
         elif st.kind in ("pause", "turn"):
             stand(st.duration, st.turn)
         else:  # visit: walk there, stand (and turn); the standing period is the visit
-            walk_to(st.target, speed)
+            walk_to(st.target, speed, person.stride)
             t_start = t
             stand(st.duration, st.turn)
             visits.append((st.landmark, t_start, t))
     if not rows:  # a person without steps stands at the start
-        rows.append((t, t, pos.copy(), pos.copy(), h, h, False, s))
+        rows.append((t, t, pos.copy(), pos.copy(), h, h, False, s, ph, person.stride))
     cols = list(zip(*rows, strict=True))
     return Timeline(t0=np.array(cols[0]), t1=np.array(cols[1]), p0=np.array(cols[2]), p1=np.array(cols[3]),
                     h0=np.array(cols[4]), h1=np.array(cols[5]), walking=np.array(cols[6], bool),
-                    s0=np.array(cols[7]), end=t, appear=person.appear, leave=person.leave, visits=visits)
+                    s0=np.array(cols[7]), phase0=np.array(cols[8]), stride=np.array(cols[9]), end=t,
+                    appear=person.appear, leave=person.leave, visits=visits)
 
 
-def sample(tl: Timeline, times: np.ndarray, stride: float) -> PathSample:
+def sample(tl: Timeline, times: np.ndarray) -> PathSample:
     """Sample a timeline at ``times`` (F,) s -> :class:`PathSample` (positions held before/after the path)."""
     times = np.asarray(times, float)
     k = np.clip(np.searchsorted(tl.t0, times, side="right") - 1, 0, len(tl.t0) - 1)
@@ -105,11 +111,11 @@ def sample(tl: Timeline, times: np.ndarray, stride: float) -> PathSample:
     inside = (times >= tl.t0[k]) & (times < tl.t1[k])
     walking = tl.walking[k] & inside
     seg_len = np.linalg.norm(tl.p1[k] - tl.p0[k], axis=1)
-    walked = tl.s0[k] + a * seg_len
-    phase = 2 * math.pi * walked / stride
+    phase = tl.phase0[k] + 2 * math.pi * a * seg_len / tl.stride[k]
     with np.errstate(invalid="ignore", divide="ignore"):
         speed = np.where(walking & (dur > 0), seg_len / np.where(dur > 0, dur, 1.0), 0.0)
     present = times >= tl.appear - 1e-12
     if tl.leave:
         present &= times <= tl.end + 1e-12
-    return PathSample(xy=xy, heading=heading, walking=walking, phase=phase, speed=speed, present=present)
+    return PathSample(xy=xy, heading=heading, walking=walking, phase=phase, speed=speed, present=present,
+                      stride=tl.stride[k])

@@ -8,7 +8,7 @@ camera does not change the others' noise.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -97,9 +97,9 @@ def _bboxes(uv: np.ndarray, ok: np.ndarray, hpx: np.ndarray, size: tuple[int, in
 
 
 def _detect(cam: Camera, det: DetectorModel, X: np.ndarray, xy: np.ndarray, heading: np.ndarray,
-            height: np.ndarray, occluders: list, rng: np.random.Generator, noise_gain: float = 1.0
-            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Detector on M person-instances: X (M, 17, 3) m, xy (M, 2), heading (M,), height (M,).
+            height: np.ndarray, occluders: list, rng: np.random.Generator, t: np.ndarray,
+            noise_gain: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Detector on M person-instances: X (M, 17, 3) m, xy (M, 2), heading (M,), height (M,), t (M,) s.
 
     Returns keypoints (M, 17, 3) (u, v, conf), detected (M,) bool, score (M,), bbox (M, 4), hidden (M, 17).
     """
@@ -111,7 +111,7 @@ def _detect(cam: Camera, det: DetectorModel, X: np.ndarray, xy: np.ndarray, head
     uvk = uv_all[:M * 17].reshape(M, 17, 2)
     hpx = np.linalg.norm(uv_all[M * 17:M * 18] - uv_all[M * 18:], axis=1)
     hpx = np.nan_to_num(hpx)
-    hidden = occluded(C, X, occluders) if occluders else np.zeros((M, 17), bool)
+    hidden = occluded(C, X, occluders, t[:, None]) if occluders else np.zeros((M, 17), bool)
     finite = np.isfinite(uvk).all(axis=2)
     sigma = noise_gain * det.pixel_sigma * det.scale[None, :] * hpx[:, None]        # (M, 17) px
     noisy = uvk + rng.standard_normal((M, 17, 2)) * sigma[..., None]
@@ -128,7 +128,7 @@ def _detect(cam: Camera, det: DetectorModel, X: np.ndarray, xy: np.ndarray, head
         hip, ank = X[mi, np.array(_HIPS)[side]], X[mi, np.array(_ANKLES)[side]]
         s = np.linspace(0.0, 1.0, _LEG_SAMPLES + 1)[1:]
         pts = hip[:, None, :] + s[None, :, None] * (ank - hip)[:, None, :]          # (n, S, 3)
-        occ = occluded(C, pts, occluders)
+        occ = occluded(C, pts, occluders, t[mi][:, None])
         first = np.argmax(occ, axis=1)                                               # first hidden sample
         good = occ.any(axis=1) & (first > 0)
         edge = pts[np.arange(len(mi)), np.maximum(first - 1, 0)]
@@ -169,19 +169,23 @@ def run_scene(scene: Scene | str | Path | dict, seed: int | None = None) -> SimR
     heading = np.zeros((P, F))
     heights = np.array([p.height for p in sc.people])
     visits: list[dict] = []
+    visit_windows: list[tuple[str, float, float]] = []
     for i, person in enumerate(sc.people):
         body = Body.draw(person.height, body_rng, person.proportion_sigma, person.width_scale,
                          person.arm_swing, base)
         tl = build_timeline(person)
-        smp = sample(tl, times, person.stride)
-        world[i] = body.keypoints(smp.xy, smp.heading, smp.phase, smp.walking, person.stride)
+        smp = sample(tl, times)
+        world[i] = body.keypoints(smp.xy, smp.heading, smp.phase, smp.walking, smp.stride)
         present[i], xy[i], heading[i] = smp.present, smp.xy, smp.heading
         for lm, t0, t1 in tl.visits:
             f0 = int(np.ceil(t0 * fps - 1e-9))
             f1 = min(int(np.floor(t1 * fps + 1e-9)), F - 1)
             if f1 >= f0:
                 visits.append({"landmark": lm, "start_frame": f0, "end_frame": f1, "id": person.id})
+        visit_windows += [(lm, t0, t1) for lm, t0, t1 in tl.visits]
     visits.sort(key=lambda r: (r["start_frame"], r["id"]))
+    occluders = [replace(o, windows=[(t0, t1) for lm, t0, t1 in visit_windows if lm == o.during_visit])
+                 if o.during_visit is not None else o for o in sc.occluders]
     pi, fi = np.nonzero(present)
     order = np.lexsort((pi, fi))       # frame-major, then person order
     pi, fi = pi[order], fi[order]
@@ -197,7 +201,7 @@ def run_scene(scene: Scene | str | Path | dict, seed: int | None = None) -> SimR
         rng = np.random.default_rng([seed, 2, ci])
         if len(pi):
             kps, detected, score, bbox, hidden = _detect(cam, det, X, xy[pi, fi], heading[pi, fi],
-                                                         heights[pi], sc.occluders, rng)
+                                                         heights[pi], occluders, rng, times[fi])
         else:
             kps, detected, score, bbox = np.zeros((0, 17, 3)), np.zeros(0, bool), np.zeros(0), np.zeros((0, 4))
             hidden = np.zeros((0, 17), bool)
@@ -216,7 +220,8 @@ def run_scene(scene: Scene | str | Path | dict, seed: int | None = None) -> SimR
             gX[..., 2] *= g_h[:, None]
             g_det = DetectorModel(**{**det.__dict__, "miss_person": 0.0, "invented_ankle": 0.0,
                                      "conf_mean": 0.35, "conf_sigma": 0.1, "conf_min": 0.15})
-            gk, gd, gs, gb, _ = _detect(cam, g_det, gX, g_xy, g_head, g_h, sc.occluders, rng, _GHOST_NOISE)
+            gk, gd, gs, gb, _ = _detect(cam, g_det, gX, g_xy, g_head, g_h, occluders, rng, times[g_frame],
+                                        _GHOST_NOISE)
         drop = rng.random(F) < det.frame_drop
         jitter = det.time_jitter * rng.standard_normal(F) if det.time_jitter > 0 else np.zeros(F)
         t_cam = times + sc.time_offsets.get(cam.name, 0.0) + jitter

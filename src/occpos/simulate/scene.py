@@ -33,13 +33,16 @@ error naming the file and the dotted key::
         appear: 0.0              # s, time the person enters the scene
         leave: false             # true: the person disappears when the path ends
         path:                    # steps, executed in order
-          - {to: [x, y], speed: 1.0}          # walk straight to a floor point (speed optional)
+          - {to: [x, y], speed: 1.0, stride: 0.9}   # walk straight to a floor point (speed, stride optional)
           - {pause: 3.0}                       # stand still for s
           - {turn: 360, duration: 8.0}         # turn on the spot by deg over s (positive = counter-clockwise)
           - {visit: "21", pause: 5.0, turn: 0} # walk to a landmark, stand (and turn) there; a visits.csv row
     occluders:
       - {box: {min: [x, y, z], max: [x, y, z]}, name: trolley}   # axis-aligned box, m
       - {plane: {a: [x, y], b: [x, y], z: [z0, z1]}}             # vertical plane between floor points, m
+      - {box: {...}, active: [t0, t1]}       # present only between t0 and t1 (s)
+      - {box: {...}, during_visit: "21"}     # present only while someone stands on landmark 21 (the thesis
+                                             #   moved its trolley in front of each landmark)
     detector: {...}              # the detector model, see occpos.simulate.detector.DetectorModel
 
 Landmark visits record the frames during which the person stands on the landmark (after arriving, before
@@ -65,7 +68,7 @@ _SCENE_KEYS = {"format", "name", "fps", "duration", "frames", "seed", "floor_are
 _CAMERA_KEYS = {"file", "name", "image_size", "K", "dist", "rvec", "tvec", "time_offset"}
 _PERSON_KEYS = {"id", "height", "proportion_sigma", "width_scale", "start", "heading", "speed", "stride",
                 "arm_swing", "appear", "leave", "path"}
-_STEP_KEYS = {"to": {"to", "speed"}, "pause": {"pause", "turn"}, "turn": {"turn", "duration"},
+_STEP_KEYS = {"to": {"to", "speed", "stride"}, "pause": {"pause", "turn"}, "turn": {"turn", "duration"},
               "visit": {"visit", "pause", "turn", "speed"}}
 
 
@@ -79,6 +82,7 @@ class Step:
     duration: float = 0.0            # s (pause / turn duration)
     turn: float = 0.0                # rad, total turn during the step
     landmark: str | None = None
+    stride: float | None = None      # m, gait stride of this walk ('to' steps; default: the person's)
 
 
 @dataclass
@@ -108,6 +112,9 @@ class Occluder:
     b: np.ndarray | None = None
     z: tuple[float, float] = (0.0, 0.0)
     name: str = ""
+    active: tuple[float, float] | None = None   # s, present only in [t0, t1]; None = always
+    during_visit: str | None = None              # landmark id: present while someone stands on it
+    windows: list[tuple[float, float]] | None = None  # resolved presence windows (s); None = always
 
 
 @dataclass
@@ -193,7 +200,8 @@ def _step(d: Any, where: str, landmarks: dict[str, np.ndarray]) -> Step:
     _keys(d, _STEP_KEYS[kind], where)
     speed = None if d.get("speed") is None else _num(d["speed"], f"{where}.speed", 0.0, strict_lo=True)
     if kind == "to":
-        return Step("to", target=_vec(d["to"], 2, f"{where}.to"), speed=speed)
+        stride = None if d.get("stride") is None else _num(d["stride"], f"{where}.stride", 0.0, strict_lo=True)
+        return Step("to", target=_vec(d["to"], 2, f"{where}.to"), speed=speed, stride=stride)
     if kind == "pause":
         return Step("pause", duration=_num(d["pause"], f"{where}.pause", 0.0),
                     turn=math.radians(_num(d.get("turn", 0.0), f"{where}.turn")))
@@ -240,9 +248,20 @@ def _person(d: Any, where: str, landmarks: dict[str, np.ndarray]) -> PersonSpec:
     )
 
 
-def _occluder(d: Any, where: str) -> Occluder:
-    d = _keys(d, {"box", "plane", "name"}, where)
+def _occluder(d: Any, where: str, landmarks: dict[str, np.ndarray]) -> Occluder:
+    d = _keys(d, {"box", "plane", "name", "active", "during_visit"}, where)
     name = str(d.get("name", ""))
+    active = None
+    if d.get("active") is not None:
+        act = _vec(d["active"], 2, f"{where}.active")
+        if act[1] < act[0]:
+            raise InputError(f"{where}.active: expected [t0, t1] seconds with t0 <= t1, got {act.tolist()}")
+        active = (float(act[0]), float(act[1]))
+    visit = None if d.get("during_visit") is None else str(d["during_visit"])
+    if visit is not None and visit not in landmarks:
+        raise InputError(f"{where}.during_visit: unknown landmark {visit!r}")
+    if visit is not None and active is not None:
+        raise InputError(f"{where}: give 'active' or 'during_visit', not both")
     if ("box" in d) == ("plane" in d):
         raise InputError(f"{where}: expected exactly one of 'box' or 'plane'")
     if "box" in d:
@@ -254,7 +273,7 @@ def _occluder(d: Any, where: str) -> Occluder:
         if np.any(hi <= lo):
             raise InputError(f"{where}.box: max must exceed min on every axis, got min {lo.tolist()} "
                              f"max {hi.tolist()}")
-        return Occluder("box", lo=lo, hi=hi, name=name)
+        return Occluder("box", lo=lo, hi=hi, name=name, active=active, during_visit=visit)
     pl = _keys(d["plane"], {"a", "b", "z"}, f"{where}.plane")
     for k in ("a", "b", "z"):
         if k not in pl:
@@ -263,7 +282,8 @@ def _occluder(d: Any, where: str) -> Occluder:
     z = _vec(pl["z"], 2, f"{where}.plane.z")
     if np.linalg.norm(b - a) <= 0 or z[1] <= z[0]:
         raise InputError(f"{where}.plane: needs a != b and z0 < z1")
-    return Occluder("plane", a=a, b=b, z=(float(z[0]), float(z[1])), name=name)
+    return Occluder("plane", a=a, b=b, z=(float(z[0]), float(z[1])), name=name, active=active,
+                    during_visit=visit)
 
 
 def parse_scene(data: Any, source: str | Path = "<scene>", base: Path | None = None) -> Scene:
@@ -310,7 +330,7 @@ def parse_scene(data: Any, source: str | Path = "<scene>", base: Path | None = N
     occ_raw = d.get("occluders", []) or []
     if not isinstance(occ_raw, list):
         raise InputError(f"{src}: occluders: expected a list")
-    occluders = [_occluder(o, f"{src}: occluders[{i}]") for i, o in enumerate(occ_raw)]
+    occluders = [_occluder(o, f"{src}: occluders[{i}]", landmarks) for i, o in enumerate(occ_raw)]
     det = d.get("detector", {}) or {}
     from occpos.simulate.detector import DetectorModel
 
