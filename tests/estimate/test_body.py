@@ -18,7 +18,7 @@ def test_default_model_is_documented_and_sane():
 
 def test_roundtrip(tmp_path):
     body = BodyModel.default().copy()
-    body.biases[3] = [0.012, -0.034]
+    body.biases[3] = [0.012, -0.00004]
     body.ratios[15] = 0.05
     body.meta = {"n_samples": 120}
     path = tmp_path / "b.yaml"

@@ -1,9 +1,107 @@
-"""Commands of this stage (being built; see the issue tracker)."""
+"""``occpos body fit`` (learn the body model from a recording with known positions) and ``occpos body show``."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
+
+body_app = typer.Typer(help="Body model: per-keypoint height ratios, biases (m), scatter (m) and weights.",
+                       no_args_is_help=True)
+
+
+@body_app.command("fit")
+def fit(
+    camera: Path = typer.Option(..., "--camera", help="Camera file of the recording (pixels, metres)."),
+    keypoints: Path = typer.Option(..., "--keypoints", help="Keypoints JSONL of the recording (pixels)."),
+    output: Path = typer.Option(..., "-o", "--output", help="Body model YAML to write."),
+    landmarks: Path = typer.Option(None, "--landmarks", help="LANDMARKS.csv: id,x,y[,z] in metres "
+                                   "(with --visits)."),
+    visits: Path = typer.Option(None, "--visits", help="VISITS.csv: landmark,start_frame,end_frame (frames, "
+                                "inclusive): a person turning on each landmark (thesis protocol)."),
+    truth: Path = typer.Option(None, "--truth", help="TRUTH.csv: frame,id,x,y in metres (extra columns "
+                               "allowed; 'height' in metres is used when present)."),
+    frames: str = typer.Option(None, "--frames", help="Frame range A:B (frames A <= f < B) used for the fit."),
+    gate: float = typer.Option(0.5, "--gate", help="Association gate between estimate and truth (m)."),
+    body: Path = typer.Option(None, "--body", help="Initial body model YAML (default: the shipped one); "
+                              "its zero weights stay zero."),
+    config: Path = typer.Option(None, "--config", help="occpos config YAML (estimate and height sections)."),
+    fix_ratios: bool = typer.Option(False, "--fix-ratios", help="Fit biases, scatter and weights only; keep "
+                                    "the ratios (unitless)."),
+    min_samples: int = typer.Option(20, "--min-samples", help="Fewest confident samples per used keypoint "
+                                    "(detections)."),
+    min_frames: int = typer.Option(50, "--min-frames", help="Fewest frames with an associated detection "
+                                   "(frames)."),
+) -> None:
+    """Fit per-keypoint ratios, biases (eq. 4.7, m), scatter (m) and weights (inverse residual variance).
+
+    Prints the per-keypoint table and the mean position error before/after on the same detections; refuses
+    (exit 5) with too little data.
+    """
+    from occpos.camera.model import Camera
+    from occpos.config import load_config
+    from occpos.errors import InputError
+    from occpos.estimate.body import BodyModel
+    from occpos.estimate.estimator import PositionEstimator
+    from occpos.estimate.fit import associate, fit_recording, parse_frames, read_truth, read_visits
+    from occpos.pose.keypoints import iter_keypoints
+    from occpos.progress import Progress
+
+    if (truth is None) == (visits is None):
+        raise InputError("body fit: give either --truth TRUTH.csv or --landmarks LANDMARKS.csv --visits "
+                         "VISITS.csv")
+    if visits is not None and landmarks is None:
+        raise InputError("body fit: --visits needs --landmarks LANDMARKS.csv")
+    if gate <= 0:
+        raise InputError(f"--gate: expected a positive distance in metres, got {gate}")
+    cfg = load_config(config)
+    cam = Camera.load(camera)
+    init = BodyModel.load(body) if body is not None else BodyModel.default()
+    gt = read_truth(truth) if truth is not None else read_visits(visits, landmarks)
+    rng = parse_frames(frames)
+    est = PositionEstimator(cam, init, cfg.estimate, default_height=cfg.height.default)
+    first = True
+    checked = []
+
+    def frames_checked():
+        nonlocal first
+        for fk in iter_keypoints(keypoints):
+            if first:
+                cam.check_size((fk.width, fk.height), source=f"keypoints in {keypoints}")
+                first = False
+            checked.append(fk.frame)
+            yield fk
+
+    total = len(gt.frames)
+    with Progress("body fit: associating", total=None, unit="frames") as bar:
+        samples = associate(frames_checked(), gt, est, cfg.height, gate=gate, frame_range=rng, progress=bar)
+    typer.echo(f"{len(samples)} detections associated with {gt.source} ({total} truth frames, "
+               f"{len(checked)} keypoint frames, gate {gate} m)")
+    new, report = fit_recording(cam, init, samples, cfg.estimate, cfg.height, fit_ratios=not fix_ratios,
+                                min_samples=min_samples, min_frames=min_frames)
+    new.meta.update({"keypoints": str(keypoints), "truth": gt.source, "frame_range": frames or "all", "gate_m": gate})
+    typer.echo(report.table())
+    new.save(output, header=f"fitted by 'occpos body fit' on {keypoints} with {gt.source}")
+    typer.echo(f"wrote {output}")
+
+
+@body_app.command("show")
+def show(
+    path: Path = typer.Argument(None, metavar="[BODY]", help="Body model YAML (default: the shipped one)."),
+) -> None:
+    """Print the body model: ratio, height for a 1.75 m person (m), bias (mm), scatter (mm), weight."""
+    from occpos.estimate.body import BodyModel
+    from occpos.pose.schema import COCO17
+
+    b = BodyModel.load(path) if path is not None else BodyModel.default()
+    typer.echo(f"{'keypoint':16s} {'ratio':>6s} {'z@1.75':>7s} {'bias_x':>8s} {'bias_y':>8s} {'sigma':>7s} "
+               f"{'weight':>7s}")
+    typer.echo(f"{'':16s} {'':>6s} {'m':>7s} {'mm':>8s} {'mm':>8s} {'mm':>7s}")
+    for i, n in enumerate(COCO17):
+        typer.echo(f"{n:16s} {b.ratios[i]:6.3f} {b.ratios[i] * 1.75:7.3f} {b.biases[i, 0] * 1000:8.1f} "
+                   f"{b.biases[i, 1] * 1000:8.1f} {b.sigmas[i] * 1000:7.1f} {b.weights[i]:7.3f}")
 
 
 def register(app: typer.Typer) -> None:
-    """Add this stage's commands to the app (none yet)."""
+    """Add ``occpos body fit`` and ``occpos body show``."""
+    app.add_typer(body_app, name="body")

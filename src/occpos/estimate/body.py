@@ -180,8 +180,6 @@ class BodyModel:
 
     def save(self, path: str | Path, header: str = "") -> None:
         """Write the YAML (temporary file + rename: an interrupted save never leaves half a file)."""
-        import json
-
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         d = self.to_dict()
@@ -190,7 +188,10 @@ class BodyModel:
         lines += [f"# {h}" for h in header.splitlines() if h.strip()]
         lines += [f"format: {FORMAT_TAG}", "keypoints:"]
         for name, e in d["keypoints"].items():
-            lines.append(f"  {name + ':':16s}{json.dumps(e)}")
+            # fixed-point numbers: YAML 1.1 (PyYAML) reads '9e-05' as a string
+            bias = ", ".join(f"{v:.5f}" for v in e["bias"])
+            lines.append(f"  {name + ':':16s}{{ratio: {e['ratio']:.5f}, bias: [{bias}], sigma: {e['sigma']:.5f}, "
+                         f"weight: {e['weight']:.5f}}}")
         text = "\n".join(lines) + "\n"
         if "fit" in d:
             import yaml

@@ -1,0 +1,414 @@
+"""Learn the body model (per-keypoint ratios, biases, scatter and weights) from a recording with known positions.
+
+Ground truth is either the thesis protocol (sec. 4.7: a person turning 360 degrees on each landmark;
+``VISITS.csv`` = ``landmark,start_frame,end_frame`` with ``LANDMARKS.csv`` = ``id,x,y[,z]``) or any trajectory
+truth (``TRUTH.csv`` = ``frame,id,x,y`` metres, extra columns allowed; an optional ``height`` column gives each
+person's height). Detections are associated with the truth per frame by the Hungarian method on the distance
+between the current body model's estimate and the truth, within a gate.
+
+Per keypoint ``i`` and sample ``s`` (a detection with keypoint ``i`` confident and its truth ``T_s``) the floor
+point at height ``z`` is linear along the keypoint's ray: ``p_s(z) = C + (z - C_z) g_s`` with ``g_s = d_xy / d_z``
+(``C`` the camera centre). The model says ``p_s(r_i H_s) - beta_i = T_s``: two equations per sample, linear in
+``(r_i, beta_i)``, solved by least squares over all samples with a weak prior on ``r_i`` (the ratio is only
+separable from the bias when the rays' slopes differ: several distances / landmarks), and made robust by
+re-solving without samples beyond 3 robust standard deviations. ``beta_i`` is then the thesis' eq. 4.7 bias. The
+residual scatter gives ``sigma_i``; weights are the normalised inverse residual variance (max 1; elbows and
+wrists keep weight 0). With ``fit_ratios=False`` only the biases are fitted (eq. 4.7 exactly: mean of
+``p_s(r_i H_s) - T_s``).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from occpos.camera.model import Camera
+from occpos.config import EstimateConfig, HeightConfig
+from occpos.errors import CalibrationError, InputError
+from occpos.estimate.body import BodyModel
+from occpos.estimate.estimator import PositionEstimator
+from occpos.estimate.height import HeightFilter
+from occpos.pose.keypoints import FrameKeypoints, Person
+from occpos.pose.schema import COCO17, NUM_KEYPOINTS
+
+_PRIOR_SAMPLES = 2.0  # the prior ratio counts like 2 samples (a weak pull, only decisive when inseparable)
+_RATIO_SE_MAX = 0.01  # a fitted ratio with a larger standard error (1 % of the height) is not used; chosen here
+_ROBUST_K = 3.5  # samples beyond 3.5 robust sigmas are dropped (Rayleigh tail exp(-3.5^2/2) = 0.2 %)
+_MIN_SIGMA = 0.005  # m: floor of a fitted scatter (a perfect synthetic fit would give 0 and infinite weight)
+
+
+# ---------------------------------------------------------------------- ground truth files
+@dataclass
+class Truth:
+    """Known positions: ``frame -> (ids (N,), xy (N, 2), heights (N,) NaN = unknown)``."""
+
+    frames: dict[int, tuple[list[str], np.ndarray, np.ndarray]] = field(default_factory=dict)
+    source: str = ""
+
+
+def _read_csv_rows(path: Path, required: tuple[str, ...]) -> Iterable[tuple[int, dict[str, str]]]:
+    if not path.is_file():
+        raise InputError(f"{path}: file not found")
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: cannot read as UTF-8 text ({exc})") from None
+    lines = [(n, ln) for n, ln in enumerate(text.splitlines(), start=1)
+             if ln.strip() and not ln.lstrip().startswith("#")]
+    if not lines:
+        raise InputError(f"{path}: empty file (expected a header '{','.join(required)}')")
+    hn, head = lines[0]
+    header = [c.strip().lower() for c in next(csv.reader([head]))]
+    if header[: len(required)] != list(required):
+        raise InputError(f"{path}:{hn}: header must start with '{','.join(required)}', got '{head.strip()}'")
+    for n, ln in lines[1:]:
+        row = [c.strip() for c in next(csv.reader([ln]))]
+        if len(row) != len(header):
+            raise InputError(f"{path}:{n}: expected {len(header)} columns ({','.join(header)}), got {len(row)}")
+        yield n, dict(zip(header, row, strict=True))
+
+
+def _int(value: str, path: Path, line: int, name: str) -> int:
+    try:
+        v = int(value)
+    except ValueError:
+        raise InputError(f"{path}:{line}: {name}: expected a whole number, got '{value}'") from None
+    if v < 0:
+        raise InputError(f"{path}:{line}: {name}: expected a non-negative frame number, got {v}")
+    return v
+
+
+def _float(value: str, path: Path, line: int, name: str) -> float:
+    try:
+        v = float(value)
+    except ValueError:
+        raise InputError(f"{path}:{line}: {name}: expected a number (metres), got '{value}'") from None
+    if not math.isfinite(v):
+        raise InputError(f"{path}:{line}: {name}: expected a finite number, got '{value}'")
+    return v
+
+
+def read_truth(path: str | Path) -> Truth:
+    """``frame,id,x,y`` metres (extra columns allowed; a ``height`` column in metres is used when present)."""
+    path = Path(path)
+    rows: dict[int, list[tuple[str, float, float, float]]] = {}
+    seen: dict[tuple[int, str], int] = {}
+    for n, r in _read_csv_rows(path, ("frame", "id", "x", "y")):
+        f = _int(r["frame"], path, n, "frame")
+        pid = r["id"]
+        if not pid:
+            raise InputError(f"{path}:{n}: id: empty")
+        if (f, pid) in seen:
+            raise InputError(f"{path}:{n}: frame {f} id {pid} repeats line {seen[(f, pid)]}")
+        seen[(f, pid)] = n
+        h = float("nan")
+        if r.get("height", "") not in ("", "nan", "NaN"):
+            h = _float(r["height"], path, n, "height")
+            if not 0.5 <= h <= 2.5:
+                raise InputError(f"{path}:{n}: height: expected metres in [0.5, 2.5], got {h}")
+        rows.setdefault(f, []).append((pid, _float(r["x"], path, n, "x"), _float(r["y"], path, n, "y"), h))
+    if not rows:
+        raise InputError(f"{path}: no rows after the header")
+    return Truth({f: ([v[0] for v in vs], np.array([[v[1], v[2]] for v in vs]), np.array([v[3] for v in vs]))
+                  for f, vs in rows.items()}, str(path))
+
+
+def read_visits(path: str | Path, landmarks_path: str | Path) -> Truth:
+    """Thesis protocol: ``landmark,start_frame,end_frame`` (inclusive) on the landmarks of ``LANDMARKS.csv``."""
+    from occpos.camera.landmarks import read_landmarks
+
+    path = Path(path)
+    lm = read_landmarks(landmarks_path)
+    index = lm.index()
+    frames: dict[int, tuple[list[str], np.ndarray, np.ndarray]] = {}
+    owner: dict[int, int] = {}
+    for n, r in _read_csv_rows(path, ("landmark", "start_frame", "end_frame")):
+        name = r["landmark"]
+        if name not in index:
+            raise InputError(f"{path}:{n}: landmark: '{name}' is not in {landmarks_path} "
+                             f"(have: {', '.join(lm.ids[:12])}{' ...' if len(lm.ids) > 12 else ''})")
+        a = _int(r["start_frame"], path, n, "start_frame")
+        b = _int(r["end_frame"], path, n, "end_frame")
+        if b < a:
+            raise InputError(f"{path}:{n}: end_frame {b} is before start_frame {a}")
+        xy = lm.values[index[name], :2]
+        for f in range(a, b + 1):
+            if f in owner:
+                raise InputError(f"{path}:{n}: frame {f} is already in the visit on line {owner[f]}")
+            owner[f] = n
+            frames[f] = (["visitor"], xy[None, :].copy(), np.array([np.nan]))
+    if not frames:
+        raise InputError(f"{path}: no visits after the header")
+    return Truth(frames, str(path))
+
+
+def parse_frames(spec: str | None) -> tuple[int, int] | None:
+    """``"A:B"`` -> (A, B): frames A <= f < B; either side may be empty. None -> None."""
+    if spec is None or spec == "":
+        return None
+    parts = spec.split(":")
+    if len(parts) != 2:
+        raise InputError(f"--frames: expected A:B (frames A <= f < B), got '{spec}'")
+    try:
+        a = int(parts[0]) if parts[0] else 0
+        b = int(parts[1]) if parts[1] else 2 ** 62
+    except ValueError:
+        raise InputError(f"--frames: expected whole numbers A:B, got '{spec}'") from None
+    if a < 0 or b <= a:
+        raise InputError(f"--frames: expected 0 <= A < B, got '{spec}'")
+    return a, b
+
+
+# ---------------------------------------------------------------------- association
+@dataclass
+class Samples:
+    """Associated detections: keypoints (S, 17, 3), truth xy (S, 2), person heights (S,) m, frames (S,), truth
+    ids, and height_given (S,) bool: the height came from the truth file (else it is measured)."""
+
+    keypoints: np.ndarray
+    truth: np.ndarray
+    heights: np.ndarray
+    frames: np.ndarray
+    ids: list[str]
+    height_given: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.frames.size)
+
+
+def associate(frames: Iterable[FrameKeypoints], truth: Truth, estimator: PositionEstimator,
+              height_cfg: HeightConfig, gate: float = 0.5, frame_range: tuple[int, int] | None = None,
+              progress: object | None = None) -> Samples:
+    """Hungarian matching per frame of the people's estimates (current body model, default height) to the
+    truth within ``gate`` metres. Each truth person's height: its ``height`` column, else
+    :func:`measure_heights`."""
+    from scipy.optimize import linear_sum_assignment
+
+    kps, xys, frs, ids, heights_col = [], [], [], [], []
+    for fk in frames:
+        if progress is not None:
+            progress.advance()
+        if frame_range is not None and not frame_range[0] <= fk.frame < frame_range[1]:
+            continue
+        if fk.frame not in truth.frames or not fk.people:
+            continue
+        t_ids, t_xy, t_h = truth.frames[fk.frame]
+        est = [estimator.estimate(p, height_cfg.default, height_cfg.default_sigma) for p in fk.people]
+        ok = [i for i, e in enumerate(est) if e is not None]
+        if not ok:
+            continue
+        exy = np.array([est[i].xy for i in ok])
+        cost = np.linalg.norm(exy[:, None, :] - t_xy[None, :, :], axis=2)
+        rows, cols = linear_sum_assignment(cost)
+        for r_, c_ in zip(rows, cols, strict=True):
+            if cost[r_, c_] <= gate:
+                kps.append(fk.people[ok[r_]].keypoints)
+                xys.append(t_xy[c_])
+                frs.append(fk.frame)
+                ids.append(t_ids[c_])
+                heights_col.append(t_h[c_])
+    if not kps:
+        return Samples(np.zeros((0, NUM_KEYPOINTS, 3)), np.zeros((0, 2)), np.zeros(0), np.zeros(0, int), [],
+                       np.zeros(0, bool))
+    samples = Samples(np.stack(kps), np.array(xys), np.array(heights_col, dtype=np.float64),
+                      np.array(frs, dtype=int), ids, np.isfinite(np.array(heights_col, dtype=np.float64)))
+    measure_heights(samples, estimator, height_cfg)
+    return samples
+
+
+def measure_heights(samples: Samples, estimator: PositionEstimator, height_cfg: HeightConfig) -> None:
+    """Fill the heights not given by the truth: per truth person, the sliding-window filter over its
+    detections' height measurements (thesis sec. 4.6) with ``estimator``'s body model, else the default."""
+    for pid in sorted(set(samples.ids)):
+        sel = np.array([i == pid for i in samples.ids]) & ~samples.height_given
+        if not sel.any():
+            continue
+        filt = HeightFilter(height_cfg)
+        for k in np.flatnonzero(sel):
+            filt.update(estimator.measure_height(Person(samples.keypoints[k])))
+        samples.heights[sel] = filt.height
+
+
+# ---------------------------------------------------------------------- fitting
+@dataclass
+class KeypointFit:
+    name: str
+    n: int
+    ratio: float
+    bias: np.ndarray
+    resid_std: float  # m, per axis
+    weight: float
+    ratio_fitted: bool
+
+
+@dataclass
+class FitReport:
+    keypoints: list[KeypointFit]
+    n_samples: int
+    n_frames: int
+    error_before: float  # mean position error (m) with the initial body model, same samples
+    error_after: float
+    error_before_median: float
+    error_after_median: float
+
+    def table(self) -> str:
+        lines = [f"{'keypoint':16s} {'ratio':>6s} {'bias_x':>8s} {'bias_y':>8s} {'std':>7s} {'weight':>7s} "
+                 f"{'n':>6s}", f"{'':16s} {'':>6s} {'mm':>8s} {'mm':>8s} {'mm':>7s} {'':>7s} {'':>6s}"]
+        for k in self.keypoints:
+            flag = "" if k.ratio_fitted else "*"
+            lines.append(f"{k.name:16s} {k.ratio:6.3f}{flag:1s}{k.bias[0] * 1000:8.1f} {k.bias[1] * 1000:8.1f} "
+                         f"{k.resid_std * 1000:7.1f} {k.weight:7.3f} {k.n:6d}")
+        lines.append("(* ratio kept: not separable from the bias with these samples, or not fitted)")
+        lines.append(f"samples {self.n_samples} in {self.n_frames} frames; mean error before "
+                     f"{self.error_before * 100:.1f} cm (median {self.error_before_median * 100:.1f}), after "
+                     f"{self.error_after * 100:.1f} cm (median {self.error_after_median * 100:.1f})")
+        return "\n".join(lines)
+
+
+def _solve_keypoint(C: np.ndarray, g: np.ndarray, H: np.ndarray, T: np.ndarray, r0: float, fit_ratio: bool
+                    ) -> tuple[float, np.ndarray, np.ndarray, bool]:
+    """Least squares for one keypoint: (ratio, bias (2,), residuals (S, 2), ratio_fitted).
+
+    Model per sample: ``C_xy + (r H_s - C_z) g_s - beta = T_s``; unknowns ``(r, beta_x, beta_y)``.
+    """
+    S = T.shape[0]
+    base = C[:2] - C[2] * g  # floor point of the ray at z = 0 ... p(z) = base + z g
+    keep = np.ones(S, bool)
+    r, beta = r0, np.zeros(2)
+    fitted = False
+    for _ in range(3):
+        if fit_ratio:
+            # rows: [H g_x, -1, 0] [r, bx, by]^T = T_x - base_x (and y); prior row on r
+            A = np.zeros((2 * S + 1, 3))
+            b = np.zeros(2 * S + 1)
+            A[0:2 * S:2, 0], A[1:2 * S:2, 0] = H * g[:, 0], H * g[:, 1]
+            A[0:2 * S:2, 1], A[1:2 * S:2, 2] = -1.0, -1.0
+            b[0:2 * S:2], b[1:2 * S:2] = T[:, 0] - base[:, 0], T[:, 1] - base[:, 1]
+            rows = np.repeat(keep, 2)
+            # the prior counts like ~2 samples: its floor-plane scale is the mean |H g| times the prior sigma
+            scale = float(np.mean(np.linalg.norm(H[keep, None] * g[keep], axis=1)))
+            A[-1, 0] = scale * math.sqrt(_PRIOR_SAMPLES)
+            b[-1] = A[-1, 0] * r0
+            Aw = A[np.r_[rows, True]]
+            bw = b[np.r_[rows, True]]
+            sol, *_ = np.linalg.lstsq(Aw, bw, rcond=None)
+            # separability: the ratio's standard error relative to the prior
+            try:
+                cov = np.linalg.inv(Aw.T @ Aw)
+                res_sd = np.sqrt(np.mean((Aw @ sol - bw) ** 2)) + 1e-9
+                se_r = math.sqrt(cov[0, 0]) * res_sd
+            except np.linalg.LinAlgError:
+                se_r = math.inf
+            if se_r < _RATIO_SE_MAX:
+                r, beta, fitted = float(sol[0]), sol[1:].copy(), True
+            else:
+                r, fitted = r0, False
+                beta = np.mean(base[keep] + r * H[keep, None] * g[keep] - T[keep], axis=0)
+        else:
+            beta = np.mean(base[keep] + r * H[keep, None] * g[keep] - T[keep], axis=0)
+        res = base + r * H[:, None] * g - beta - T
+        d = np.linalg.norm(res, axis=1)
+        sigma = float(np.median(d[keep])) / math.sqrt(2 * math.log(2))  # Rayleigh: median = sigma sqrt(2 ln 2)
+        new_keep = d <= _ROBUST_K * max(sigma, 1e-4)
+        if new_keep.sum() < max(3, S // 2) or np.array_equal(new_keep, keep):
+            break
+        keep = new_keep
+    return r, beta, res[keep], fitted
+
+
+def fit_body(camera: Camera, body: BodyModel, samples: Samples, cfg: EstimateConfig | None = None, *,
+             fit_ratios: bool = True, min_samples: int = 20, min_frames: int = 50) -> tuple[BodyModel, FitReport]:
+    """Fit ratios, biases, scatter and weights of every used keypoint (see the module docstring).
+
+    Raises :class:`CalibrationError` with fewer than ``min_frames`` frames or ``min_samples`` samples of any
+    used keypoint, naming what is missing.
+    """
+    cfg = cfg if cfg is not None else EstimateConfig()
+    n_frames = int(np.unique(samples.frames).size)
+    if n_frames < min_frames:
+        raise CalibrationError(f"body fit: {len(samples)} associated detections in {n_frames} frames; need at "
+                               f"least {min_frames} frames (longer recording, a wider --gate or --frames range)")
+    K = samples.keypoints
+    conf = K[:, :, 2] >= cfg.min_keypoint_conf
+    used = np.flatnonzero(body.used)
+    counts = conf[:, used].sum(axis=0)
+    short = [f"{COCO17[i]} ({c})" for i, c in zip(used, counts, strict=True) if c < min_samples]
+    if short:
+        raise CalibrationError(f"body fit: fewer than {min_samples} confident samples for "
+                               f"{', '.join(short)}; record more frames where they are visible, or set the "
+                               "weight of these keypoints to 0 in the input body model")
+    new = body.copy()
+    C = camera.center
+    fits: list[KeypointFit] = []
+    stds = np.full(NUM_KEYPOINTS, np.nan)
+    for i in range(NUM_KEYPOINTS):
+        sel = conf[:, i]
+        if not body.used[i] or sel.sum() == 0:
+            continue
+        rays = camera.rays(K[sel, i, :2])
+        ok = np.isfinite(rays).all(axis=1) & (rays[:, 2] < -1e-9)  # rays must go down to reach the floor side
+        if ok.sum() < min_samples:
+            raise CalibrationError(f"body fit: only {int(ok.sum())} usable rays for {COCO17[i]}")
+        g = rays[ok, :2] / rays[ok, 2:3]
+        r, beta, res, fitted = _solve_keypoint(C, g, samples.heights[sel][ok], samples.truth[sel][ok],
+                                               float(body.ratios[i]), fit_ratios)
+        if not 0.0 <= r <= 1.2:
+            r, fitted = float(body.ratios[i]), False
+            base = C[:2] - C[2] * g
+            beta = np.mean(base + r * samples.heights[sel][ok, None] * g - samples.truth[sel][ok], axis=0)
+            res = base + r * samples.heights[sel][ok, None] * g - beta - samples.truth[sel][ok]
+        std = max(float(np.sqrt(np.mean(res ** 2))), _MIN_SIGMA)
+        stds[i] = std
+        new.ratios[i], new.biases[i], new.sigmas[i] = r, beta, std
+        fits.append(KeypointFit(COCO17[i], int(ok.sum()), r, beta, std, 0.0, fitted))
+    inv_var = np.where(np.isfinite(stds), 1.0 / np.where(np.isfinite(stds), stds, 1.0) ** 2, 0.0)
+    new.weights = np.where(body.used, inv_var / inv_var.max(), 0.0)
+    for k in fits:
+        k.weight = float(new.weights[COCO17.index(k.name)])
+
+    before = _errors(camera, body, samples, cfg)
+    after = _errors(camera, new, samples, cfg)
+    report = FitReport(fits, len(samples), n_frames, float(np.mean(before)), float(np.mean(after)),
+                       float(np.median(before)), float(np.median(after)))
+    new.meta = {"date": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"), "camera": camera.name,
+                "samples": len(samples), "frames": n_frames, "fit_ratios": bool(fit_ratios),
+                "mean_error_before_m": round(report.error_before, 4),
+                "mean_error_after_m": round(report.error_after, 4),
+                "per_keypoint": {k.name: {"n": k.n, "resid_std_m": round(k.resid_std, 4),
+                                          "ratio_fitted": k.ratio_fitted} for k in fits}}
+    return new, report
+
+
+def _errors(camera: Camera, body: BodyModel, samples: Samples, cfg: EstimateConfig) -> np.ndarray:
+    est = PositionEstimator(camera, body, cfg)
+    errs = []
+    for k in range(len(samples)):
+        e = est.estimate(Person(samples.keypoints[k]), float(samples.heights[k]), 0.02)
+        if e is not None:
+            errs.append(float(np.linalg.norm(e.xy - samples.truth[k])))
+    return np.array(errs) if errs else np.array([np.nan])
+
+
+def fit_recording(camera: Camera, body: BodyModel, samples: Samples, cfg: EstimateConfig | None = None,
+                  height_cfg: HeightConfig | None = None, *, fit_ratios: bool = True, min_samples: int = 20,
+                  min_frames: int = 50) -> tuple[BodyModel, FitReport]:
+    """:func:`fit_body`, then, where heights were measured (not given), re-measure them with the fitted model
+    (its biases move the ankle floor point the height is measured from) and fit again from ``body``.
+    Heights and ratios are only known as products (a taller person with smaller ratios looks the same); the
+    products are what the estimator uses, with heights measured by the same model."""
+    cfg = cfg if cfg is not None else EstimateConfig()
+    height_cfg = height_cfg if height_cfg is not None else HeightConfig()
+    new, report = fit_body(camera, body, samples, cfg, fit_ratios=fit_ratios, min_samples=min_samples,
+                           min_frames=min_frames)
+    if not samples.height_given.all():
+        measure_heights(samples, PositionEstimator(camera, new, cfg, default_height=height_cfg.default),
+                        height_cfg)
+        new, report = fit_body(camera, body, samples, cfg, fit_ratios=fit_ratios, min_samples=min_samples,
+                               min_frames=min_frames)
+    return new, report

@@ -1,0 +1,147 @@
+import numpy as np
+import pytest
+from estimate_synth import synth_person
+
+from occpos.cli import main
+from occpos.config import EstimateConfig, HeightConfig
+from occpos.errors import CalibrationError, InputError
+from occpos.estimate.body import BodyModel
+from occpos.estimate.estimator import PositionEstimator
+from occpos.estimate.fit import Truth, associate, fit_body, parse_frames, read_truth, read_visits
+from occpos.pose.keypoints import FrameKeypoints, KeypointsWriter
+
+LANDMARKS = np.array([[3, 4], [3, 7], [5, 4], [5, 7], [7, 4], [7, 7], [4, 5.5], [6, 5.5]], float)
+
+
+def _true_body() -> BodyModel:
+    """The 'real' body of the synthetic recording: biased ankles and nose, lower knees than the default."""
+    body = BodyModel.default().copy()
+    body.biases[15:17] = [0.06, -0.03]
+    body.biases[0] = [0.04, 0.0]
+    body.ratios[13:15] = 0.285
+    return body
+
+
+def _recording(camera, body, per_landmark=12, seed=0, posture=0.3):
+    rng = np.random.default_rng(seed)
+    frames, truth = [], {}
+    f = 0
+    for lm in LANDMARKS:
+        for _ in range(per_landmark):
+            p = synth_person(camera, body, lm, 1.80, rng, pixel_sigma=1.0, posture=posture)
+            frames.append(FrameKeypoints(f, f / 10, 1920, 1080, [p]))
+            truth[f] = (["v"], lm[None].copy(), np.array([1.80]))
+            f += 1
+    return frames, Truth(truth, "synthetic")
+
+
+def test_fit_recovers_injected_bias_and_ratio(thesis_camera):
+    true = _true_body()
+    frames, truth = _recording(thesis_camera, true, per_landmark=15, posture=0.1)
+    init = BodyModel.default()
+    est = PositionEstimator(thesis_camera, init)
+    samples = associate(frames, truth, est, HeightConfig(), gate=0.5)
+    assert len(samples) == len(frames)
+    new, report = fit_body(thesis_camera, init, samples)
+    np.testing.assert_allclose(new.biases[15:17], true.biases[15:17], atol=0.02)
+    np.testing.assert_allclose(new.biases[0], true.biases[0], atol=0.02)
+    np.testing.assert_allclose(new.ratios[13:15], 0.285, atol=0.012)
+    assert report.error_after < 0.9 * report.error_before
+    assert np.all(new.weights[7:11] == 0) and new.weights.max() == pytest.approx(1.0)
+    assert "left_ankle" in report.table()
+
+
+def test_fit_refuses_too_little_data(thesis_camera):
+    frames, truth = _recording(thesis_camera, _true_body(), per_landmark=4)
+    init = BodyModel.default()
+    samples = associate(frames, truth, PositionEstimator(thesis_camera, init), HeightConfig())
+    with pytest.raises(CalibrationError, match="need at least 50 frames"):
+        fit_body(thesis_camera, init, samples)
+    for fk in frames:  # ankles never confident
+        fk.people[0].keypoints[15:17, 2] = 0.0
+    samples = associate(frames, truth, PositionEstimator(thesis_camera, init), HeightConfig())
+    with pytest.raises(CalibrationError, match=r"left_ankle \(0\)"):
+        fit_body(thesis_camera, init, samples, EstimateConfig(), min_frames=10)
+
+
+def _write_inputs(tmp_path, camera, frames):
+    cam_path = tmp_path / "cam.yaml"
+    camera.save(cam_path)
+    kp_path = tmp_path / "kp.jsonl"
+    with KeypointsWriter(kp_path) as w:
+        for fk in frames:
+            w.write(fk)
+    return cam_path, kp_path
+
+
+def test_cli_fit_with_visits(tmp_path, thesis_camera, capsys):
+    frames, _ = _recording(thesis_camera, _true_body(), per_landmark=8, posture=0.1)
+    cam_path, kp_path = _write_inputs(tmp_path, thesis_camera, frames)
+    (tmp_path / "lm.csv").write_text("id,x,y\n" + "".join(f"L{i},{x},{y}\n" for i, (x, y) in
+                                                          enumerate(LANDMARKS)))
+    (tmp_path / "visits.csv").write_text("landmark,start_frame,end_frame\n" + "".join(
+        f"L{i},{8 * i},{8 * i + 7}\n" for i in range(len(LANDMARKS))))
+    out = tmp_path / "body.yaml"
+    code = main(["body", "fit", "--camera", str(cam_path), "--keypoints", str(kp_path), "--landmarks",
+                 str(tmp_path / "lm.csv"), "--visits", str(tmp_path / "visits.csv"), "-o", str(out)])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    assert "mean error before" in text and "right_ankle" in text
+    fitted = BodyModel.load(out)
+    assert fitted.meta["samples"] == len(frames)
+    assert np.linalg.norm(fitted.biases[15] - [0.06, -0.03]) < 0.03
+
+
+def test_cli_fit_with_truth_and_frame_range(tmp_path, thesis_camera, capsys):
+    frames, truth = _recording(thesis_camera, _true_body(), per_landmark=8)
+    cam_path, kp_path = _write_inputs(tmp_path, thesis_camera, frames)
+    lines = ["frame,id,x,y,height,note"] + [f"{f},7,{xy[0, 0]},{xy[0, 1]},1.80,x"
+                                            for f, (_, xy, _) in sorted(truth.frames.items())]
+    (tmp_path / "truth.csv").write_text("\n".join(lines) + "\n")
+    out = tmp_path / "body.yaml"
+    args = ["body", "fit", "--camera", str(cam_path), "--keypoints", str(kp_path), "--truth",
+            str(tmp_path / "truth.csv"), "-o", str(out), "--gate", "0.5"]
+    assert main(args + ["--frames", "0:40"]) == 5  # 40 frames < 50: refused, nothing written
+    assert "need at least 50 frames" in capsys.readouterr().err and not out.exists()
+    assert main(args + ["--frames", "0:64"]) == 0
+    meta = BodyModel.load(out).meta
+    assert meta["frames"] == 64 and meta["frame_range"] == "0:64"
+
+
+@pytest.mark.parametrize("text, match", [
+    ("frame,id,x\n0,1,2\n", "header must start with 'frame,id,x,y'"),
+    ("frame,id,x,y\n0,1,2.0,abc\n", r":2: y: expected a number"),
+    ("frame,id,x,y\n0,1,2.0,1.0\n-1,1,2,2\n", r":3: frame: expected a non-negative"),
+    ("frame,id,x,y\n0,1,2.0,1.0\n0,1,2,2\n", r":3: frame 0 id 1 repeats line 2"),
+    ("frame,id,x,y\n0,1,2.0\n", r":2: expected 4 columns"),
+    ("frame,id,x,y,height\n0,1,2.0,1.0,7\n", r":2: height"),
+])
+def test_bad_truth_rows_are_named(tmp_path, text, match):
+    p = tmp_path / "t.csv"
+    p.write_text(text)
+    with pytest.raises(InputError, match=match) as exc:
+        read_truth(p)
+    assert str(p) in str(exc.value)
+
+
+def test_bad_visits(tmp_path):
+    (tmp_path / "lm.csv").write_text("id,x,y\nA,1,2\nB,3,4\n")
+    v = tmp_path / "v.csv"
+    v.write_text("landmark,start_frame,end_frame\nC,0,5\n")
+    with pytest.raises(InputError, match=r"v.csv:2: landmark: 'C' is not in"):
+        read_visits(v, tmp_path / "lm.csv")
+    v.write_text("landmark,start_frame,end_frame\nA,0,5\nB,5,9\n")
+    with pytest.raises(InputError, match=r":3: frame 5 is already in the visit on line 2"):
+        read_visits(v, tmp_path / "lm.csv")
+    v.write_text("landmark,start_frame,end_frame\nA,9,5\n")
+    with pytest.raises(InputError, match="before start_frame"):
+        read_visits(v, tmp_path / "lm.csv")
+
+
+def test_parse_frames():
+    assert parse_frames("0:400") == (0, 400)
+    assert parse_frames(None) is None
+    with pytest.raises(InputError, match="--frames"):
+        parse_frames("5")
+    with pytest.raises(InputError, match="--frames"):
+        parse_frames("9:3")
