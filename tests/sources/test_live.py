@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import signal
 import threading
 import time
 
@@ -74,6 +75,25 @@ def test_rtsp_frames_arrive_and_survive_a_server_restart(rtsp_server, caplog):
     assert src.stats.gap_s == pytest.approx(gap, abs=0.5)
     text = caplog.text
     assert "stream lost" in text and "reconnected after" in text
+
+
+def test_rtsp_stalled_server_is_detected_and_recovered(rtsp_server):
+    """A frozen camera (connection open, no data): the read timeout turns it into a loss, then a reconnection."""
+    src = open_source(rtsp_server.url, **dict(FAST, read_timeout=1.0, open_timeout=1.5))
+    c = Collector(src)
+    try:
+        c.wait_for(lambda: len(c.frames) >= 5, 10, "frames")
+        rtsp_server.proc.send_signal(signal.SIGSTOP)  # the server freezes; its TCP connection stays open
+        t_stop = time.monotonic()
+        c.wait_for(lambda: not src.stats.connected, 8, "the stall to be noticed")
+        stall_noticed = time.monotonic() - t_stop
+        rtsp_server.proc.send_signal(signal.SIGCONT)
+        c.wait_for(lambda: src.stats.reconnects >= 1, 10, "reconnection after the stall")
+    finally:
+        src.close()
+    assert stall_noticed < 6.0  # measured ~3 s with read_timeout 1 s (FFmpeg/decoder delay on top)
+    idx = [i for i, _, _ in c.frames]
+    assert idx == sorted(idx) and len(set(idx)) == len(idx)
 
 
 def test_rtsp_drops_oldest_for_a_slow_consumer(rtsp_server):
