@@ -13,9 +13,12 @@
 # Textbook anthropometry (Drillis & Contini, as tabulated by Winter, via the GUIDE): ankle joint 0.039, knee 0.285,
 # hip 0.530, shoulder 0.818, eye ~0.936, chin 0.870, elbow 0.630, wrist 0.485.
 # Decision: Table 4.2 where it agrees with anthropometry (eyes, shoulders, hips) or is the only source (ears,
-# knees: COCO annotators click the visible knee centre, above the joint line); anthropometry for the ankle (the
-# thesis' 20 cm is far above the ankle joint that COCO-trained models place; footwear adds ~1-3 cm: fit it);
-# nose midway between eye and chin (not measured anywhere: an assumption).
+# knees: COCO annotators click the visible knee centre, above the joint line). Ankle: Table 4.2's 0.107 (20 cm),
+# not the anatomical joint (0.039): `occpos body fit` of the bundled YOLO11n-pose keypoints (1280 px) on PETS
+# 2009 frames 0-399 against the box-bottom foot points (2055-2124 detections) fitted 0.104-0.109 for the ankles
+# (from start values 0.039 and 0.107), and the mean error of the unfitted model on those detections was 35.6 cm
+# with 0.039 and 14.4 cm with 0.107 (measured here): pose models put the "ankle" well above the joint.
+# Nose midway between eye and chin (not measured anywhere: an assumption).
 #
 # Default sigmas are an engineering prior, not measurements: half the horizontal offset of the keypoint from the
 # body's vertical axis (orientation unknown -> offset / sqrt(2) per axis) plus gait sway for the legs:
@@ -40,5 +43,5 @@ keypoints:
   right_hip:      {ratio: 0.531, bias: [0.0, 0.0], sigma: 0.06, weight: 0.694}   # Table 4.2 = Winter 0.530
   left_knee:      {ratio: 0.314, bias: [0.0, 0.0], sigma: 0.10, weight: 0.250}   # Table 4.2 (Winter 0.285)
   right_knee:     {ratio: 0.314, bias: [0.0, 0.0], sigma: 0.10, weight: 0.250}   # Table 4.2 (Winter 0.285)
-  left_ankle:     {ratio: 0.039, bias: [0.0, 0.0], sigma: 0.15, weight: 0.111}   # Winter (Table 4.2: 0.107)
-  right_ankle:    {ratio: 0.039, bias: [0.0, 0.0], sigma: 0.15, weight: 0.111}   # Winter (Table 4.2: 0.107)
+  left_ankle:     {ratio: 0.107, bias: [0.0, 0.0], sigma: 0.15, weight: 0.111}   # Table 4.2 (Winter joint 0.039)
+  right_ankle:    {ratio: 0.107, bias: [0.0, 0.0], sigma: 0.15, weight: 0.111}   # Table 4.2 (Winter joint 0.039)
