@@ -16,7 +16,9 @@ it. ``close()`` (or leaving the ``with`` block) stops the thread promptly; a sou
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
 import threading
 import time
 from collections import deque
@@ -231,6 +233,27 @@ class FrameSource:
         w, h = self.size
         kind = "live" if self.live else "offline"
         return f"{type(self).__name__}({self.name!r}, {w}x{h}, fps={self.fps}, {kind})"
+
+
+@contextlib.contextmanager
+def quiet_opencv() -> Iterator[None]:
+    """Silence OpenCV's and FFmpeg's own stderr lines while opening a capture: occpos reports the failure in one
+    line of its own. ``OCCPOS_DEBUG=1`` (or any OPENCV_FFMPEG_LOGLEVEL / OPENCV_LOG_LEVEL the user set) keeps them.
+    """
+    import cv2
+
+    if os.environ.get("OCCPOS_DEBUG") or "OPENCV_LOG_LEVEL" in os.environ:
+        yield
+        return
+    if "OPENCV_FFMPEG_LOGLEVEL" not in os.environ and "OPENCV_FFMPEG_DEBUG" not in os.environ:
+        os.environ["OPENCV_FFMPEG_LOGLEVEL"] = "-8"  # AV_LOG_QUIET; read when OpenCV first initialises FFmpeg
+    logging_api = cv2.utils.logging
+    previous = logging_api.getLogLevel()
+    logging_api.setLogLevel(logging_api.LOG_LEVEL_SILENT)
+    try:
+        yield
+    finally:
+        logging_api.setLogLevel(previous)
 
 
 def wall_clock() -> float:

@@ -33,7 +33,7 @@ _DIGITS = re.compile(r"(\d+)")
 def natural_key(name: str) -> tuple:
     """Sort key comparing digit runs as numbers: ``img2.png`` < ``img10.png`` (ties broken by the text)."""
     parts = _DIGITS.split(name)
-    return tuple((0, int(s), s) if i % 2 else (1, s.lower(), s) for i, s in enumerate(parts) if s), name
+    return tuple((0, int(s), "") if i % 2 else (1, 0, s.lower()) for i, s in enumerate(parts) if s), name
 
 
 def is_glob(spec: str) -> bool:

@@ -33,7 +33,7 @@ from urllib.parse import urlsplit
 import numpy as np
 
 from occpos.errors import SourceError
-from occpos.sources.base import FrameSource, log, wall_clock
+from occpos.sources.base import FrameSource, log, quiet_opencv, wall_clock
 
 URL_SCHEMES = ("rtsp", "rtsps", "rtmp", "http", "https")
 _FFMPEG_OPTIONS_ENV = "OPENCV_FFMPEG_CAPTURE_OPTIONS"
@@ -76,7 +76,8 @@ def open_stream_capture(url: str, open_timeout: float, read_timeout: float, rtsp
     _set_ffmpeg_options(rtsp_transport, probe_s)
     params = [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, int(open_timeout * 1000),
               cv2.CAP_PROP_READ_TIMEOUT_MSEC, int(read_timeout * 1000)]
-    cap = cv2.VideoCapture(url, cv2.CAP_FFMPEG, params)
+    with quiet_opencv():
+        cap = cv2.VideoCapture(url, cv2.CAP_FFMPEG, params)
     if not cap.isOpened():
         cap.release()
         return None
@@ -151,7 +152,8 @@ class LiveSource(FrameSource):
         import cv2
 
         if isinstance(self.spec, int):
-            cap = cv2.VideoCapture(self.spec)
+            with quiet_opencv():
+                cap = cv2.VideoCapture(self.spec)
             if not cap.isOpened():
                 cap.release()
                 return None

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from occpos.errors import SourceError
-from occpos.sources.base import FrameSource, log, wall_clock
+from occpos.sources.base import FrameSource, log, quiet_opencv, wall_clock
 
 
 def fourcc_text(value: float) -> str:
@@ -98,7 +98,8 @@ class VideoFileSource(FrameSource):
         if capture is None:
             p = Path(path)
             check_readable_file(p, "video")
-            capture = cv2.VideoCapture(str(p), cv2.CAP_FFMPEG)
+            with quiet_opencv():
+                capture = cv2.VideoCapture(str(p), cv2.CAP_FFMPEG)
             if not capture.isOpened():
                 container, fourcc = sniff_container(p)
                 if container is None:
