@@ -7,14 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from occpos.evaluate.landmarks import (assign_still_periods, evaluate_visits, still_periods, summary_line,
-                                       table_text)
+from occpos.evaluate.landmarks import assign_still_periods, evaluate_visits, still_periods, summary_line, table_text
 
 LMS = {"L1": np.array([1.0, 1.0]), "L2": np.array([5.0, 5.0])}
 
 
 def rows(track, frames, xy, dt=0.1):
-    return [{"frame": f, "time": f * dt, "track_id": track, "x": p[0], "y": p[1]} for f, p in zip(frames, xy)]
+    return [{"frame": f, "time": f * dt, "track_id": track, "x": p[0], "y": p[1]}
+            for f, p in zip(frames, xy, strict=True)]
 
 
 def test_visit_table_hand_case():
