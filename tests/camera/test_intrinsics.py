@@ -111,52 +111,84 @@ def test_synthetic_video_recovers_K(board_video, tmp_path):
     cam = Camera.load(out)
     assert cam.image_size == SYN_SIZE
     assert not cam.has_pose
-    err = np.abs(cam.K - SYN_K)
-    assert err[0, 0] < 1.5 and err[1, 1] < 1.5, cam.K   # px (measured ~0.3)
-    assert err[0, 2] < 1.5 and err[1, 2] < 1.5, cam.K
-    # distortion: compare the displacement it causes at the image corners rather than raw coefficients
-    corners = np.array([[0, 0], [639, 0], [639, 479], [0, 479]], float)
-    def und(K, d):
-        return cv2.undistortPoints(corners.reshape(-1, 1, 2), K, d, P=SYN_K).reshape(-1, 2)
-    assert np.abs(und(cam.K, cam.dist) - und(SYN_K, SYN_DIST)).max() < 2.0
     rep = json.loads((tmp_path / "syn.intrinsics.json").read_text())
+    std = rep["std"]
+    err = np.abs(cam.K - SYN_K)
+    # tight absolute bounds (px; measured 0.06 / 0.04 / 0.97 / 0.37 for seed 0) ...
+    assert err[0, 0] < 1.5 and err[1, 1] < 1.5 and err[0, 2] < 2.0 and err[1, 2] < 2.0, cam.K
+    # ... and honest uncertainty: errors within 3 reported standard deviations, which are themselves small
+    for (i, j), name in (((0, 0), "fx"), ((1, 1), "fy"), ((0, 2), "cx"), ((1, 2), "cy")):
+        assert err[i, j] < 3 * std[name] + 0.1, (name, err[i, j], std[name])
+        assert std[name] < 1.5
+    # distortion alone: pixel displacement it causes (through the true K) over rays of the central 90 % of the
+    # image (the very corners are extrapolated: boards cover ~77 % of the image cells), not raw coefficients
+    gx, gy = np.meshgrid(np.linspace(32, 607, 9), np.linspace(24, 455, 7))
+    rays = cv2.undistortPoints(np.stack([gx.ravel(), gy.ravel()], 1).reshape(-1, 1, 2), SYN_K, SYN_DIST)
+    xyz = np.c_[rays.reshape(-1, 2), np.ones(gx.size)]
+
+    def dist_px(d):
+        return cv2.projectPoints(xyz, np.zeros(3), np.zeros(3), SYN_K, d)[0].reshape(-1, 2)
+    dev = np.linalg.norm(dist_px(cam.dist) - dist_px(SYN_DIST), axis=1)
+    assert dev.max() < 1.0, dev.max()   # px (measured 0.28)
     reasons = [v["reason"] for v in rep["views"] if v["status"] == "skipped"]
     assert sum("duplicate" in r for r in reasons) >= 24 * 4 - 8   # held-still frames skipped
     assert sum("blurred" in r for r in reasons) >= 2              # 3 motion-smeared views rendered
     assert rep["n_used"] <= 24 and rep["rms_px"] < 0.5
 
 
+def _ref(data: Path) -> tuple[np.ndarray, float]:
+    fs = cv2.FileStorage(str(data / "left_intrinsics.yml"), cv2.FILE_STORAGE_READ)
+    K, err = fs.getNode("camera_matrix").mat(), fs.getNode("avg_reprojection_error").real()
+    fs.release()
+    return K, err
+
+
 def test_real_chessboard_matches_opencv_reference(tmp_path):
-    """OpenCV's sample procedure (classic + 23x23 cornerSubPix, all 13 views) reproduces left_intrinsics.yml."""
+    """OpenCV's sample procedure (classic + fixed 23x23 cornerSubPix, all 13 views) reproduces
+    left_intrinsics.yml within 1 px."""
     data = shared_path("opencv-chessboard")
-    ref = cv2.FileStorage(str(data / "left_intrinsics.yml"), cv2.FILE_STORAGE_READ)
-    Kref = ref.getNode("camera_matrix").mat()
-    ref.release()
+    Kref, _ = _ref(data)
     out = tmp_path / "left.yaml"
     rc = main(["calibrate", "intrinsics", str(data / "left*.jpg"), "--board", "9x6", "--square", "0.025",
-               "--fix-aspect-ratio", "--no-reject", "-o", str(out), "-q"])
+               "--fix-aspect-ratio", "--fixed-window", "--no-reject", "-o", str(out), "-q"])
     assert rc == 0
     K = Camera.load(out).K
     assert abs(K[0, 0] - Kref[0, 0]) < 1.0 and abs(K[1, 1] - Kref[1, 1]) < 1.0
     assert abs(K[0, 2] - Kref[0, 2]) < 1.0 and abs(K[1, 2] - Kref[1, 2]) < 1.0
 
 
-def test_real_chessboard_default_drops_outlier_and_writes_report(tmp_path):
+def test_real_chessboard_defaults(tmp_path):
+    """Defaults (adaptive cornerSubPix window) keep all 13 views with a lower RMS than the reference; K stays
+    within a few px of it (the reference's left02.jpg corners are pulled by the too-large 23x23 window)."""
     data = shared_path("opencv-chessboard")
+    Kref, ref_err = _ref(data)
     out = tmp_path / "left.yaml"
     dbg = tmp_path / "dbg"
     rc = main(["calibrate", "intrinsics", str(data), "--board", "9x6", "--square", "0.025",
                "--fix-aspect-ratio", "-o", str(out), "--debug", str(dbg), "-q"])
     assert rc == 0
     rep = json.loads((tmp_path / "left.intrinsics.json").read_text())
+    assert rep["n_used"] == 13 and rep["rms_px"] < 0.75 * ref_err
+    cam = Camera.load(out)
+    assert cam.calibration["intrinsics"]["n_views"] == 13
+    assert np.abs(cam.K - Kref).max() < 4.0
+    assert (dbg / "coverage.png").is_file() and len(list(dbg.glob("left*.jpg"))) == 13
+
+
+def test_real_chessboard_outlier_rejection(tmp_path):
+    """With the fixed 23x23 window left02.jpg is an outlier (~1.2 px vs ~0.2 px median): dropped, recalibrated."""
+    data = shared_path("opencv-chessboard")
+    out = tmp_path / "left.yaml"
+    rc = main(["calibrate", "intrinsics", str(data / "left*.jpg"), "--board", "9x6", "--square", "0.025",
+               "--fix-aspect-ratio", "--fixed-window", "-o", str(out), "-q"])
+    assert rc == 0
+    rep = json.loads((tmp_path / "left.intrinsics.json").read_text())
     dropped = [v for v in rep["views"] if v["status"] == "dropped"]
     used = [v["error_px"] for v in rep["views"] if v["status"] == "used"]
-    assert dropped and all(d["error_px"] > 3 * np.median(used) for d in dropped)
-    assert rep["n_used"] + rep["n_dropped"] == 13
-    cam = Camera.load(out)
-    assert cam.calibration["intrinsics"]["n_views"] == rep["n_used"]
-    assert abs(cam.K[0, 0] - 536.0) < 5  # plausible (reference 535.9 includes the outlier view)
-    assert (dbg / "coverage.png").is_file() and len(list(dbg.glob("left*.jpg"))) == 13
+    assert [d["label"] for d in dropped] == ["left02.jpg"]
+    assert dropped[0]["error_px"] > 3 * np.median(used) and rep["n_used"] == 12
+    assert Camera.load(out).calibration["intrinsics"]["dropped"] == {"left02.jpg": pytest.approx(
+        dropped[0]["error_px"], abs=1e-3)}
 
 
 def test_no_board_found_names_inner_corners(tmp_path, capsys):

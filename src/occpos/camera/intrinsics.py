@@ -36,6 +36,7 @@ class CalibOptions:
     every: int = 10                   # take every Nth frame of a video (frames)
     detector: str = "auto"            # corner detector: auto | classic | sb (see board.detect_corners)
     subpix_half: int = DEFAULT_SUBPIX_HALF  # cornerSubPix half window (px); OpenCV sample: 11
+    subpix_adaptive: bool = True      # shrink the window on small/oblique boards (board.ADAPTIVE_FRACTION)
     fix_aspect_ratio: bool = False
     zero_tangent: bool = False
     fix_k3: bool = False
@@ -188,7 +189,7 @@ def detect_views(inputs: list[tuple[str, Path]], board: Board, opts: CalibOption
                 raise InputError(f"{label}: image is {w}x{h} px but {first_label} is {size[0]}x{size[1]} px; "
                                  "calibrate one resolution at a time")
             gray = to_gray(img)
-            corners = detect_corners(gray, board, opts.detector, opts.subpix_half)
+            corners = detect_corners(gray, board, opts.detector, opts.subpix_half, opts.subpix_adaptive)
             bar.advance(found=len(views))
             if corners is None:
                 continue

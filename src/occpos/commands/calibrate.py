@@ -31,7 +31,10 @@ def intrinsics(
     detector: str = typer.Option("auto", "--detector", help="Corner detector: auto (classic, SB fallback), "
                                  "classic (findChessboardCorners + cornerSubPix) or sb (findChessboardCornersSB)."),
     subpix: int = typer.Option(11, "--subpix", min=0, help="cornerSubPix half window in pixels (11 = a 23x23 "
-                               "window, as in OpenCV's sample; 0 = off)."),
+                               "window, as in OpenCV's sample; 0 = off); the largest one used with --adaptive."),
+    adaptive: bool = typer.Option(True, "--adaptive/--fixed-window", help="Shrink the cornerSubPix window to "
+                                  "0.4 x the corner spacing (pixels) on small or oblique boards; --fixed-window "
+                                  "is OpenCV's sample behaviour."),
     reject: bool = typer.Option(True, "--reject/--no-reject", help="Drop outlier images (error far above the "
                                 "median) and recalibrate."),
     reject_factor: float = typer.Option(3.0, "--reject-factor", help="Outlier: error > factor x median error "
@@ -50,7 +53,8 @@ def intrinsics(
     from occpos.camera.intrinsics import CalibOptions, calibrate_intrinsics, write_debug_images, write_json
 
     b = parse_board(board, square)
-    opts = CalibOptions(every=every, detector=detector, subpix_half=subpix, fix_aspect_ratio=fix_aspect_ratio,
+    opts = CalibOptions(every=every, detector=detector, subpix_half=subpix, subpix_adaptive=adaptive,
+                        fix_aspect_ratio=fix_aspect_ratio,
                         zero_tangent=zero_tangent, fix_k3=fix_k3, rational=rational, reject=reject,
                         reject_factor=reject_factor, max_views=max_views)
     res = calibrate_intrinsics(images, b, opts, name=name or out.stem, keep_images=debug is not None,
