@@ -89,15 +89,19 @@ class TrackConfig:
 @dataclass
 class FuseConfig:
     window: float = p(0.0, "s", "time window aligning cameras; 0 = half a frame period")
-    cluster_distance: float = p(3.0, "-", "cut height of the clustering (Mahalanobis-like distance)")
-    max_distance: float = p(1.0, "m", "estimates farther apart than this are never merged")
+    cluster_distance: float = p(5.0, "-", "cut of the complete-linkage clustering on the Mahalanobis distance "
+                                "under the summed covariances (5: best MODA on the bench scene, measured)")
+    max_distance: float = p(3.0, "m", "estimates farther apart than this are never merged (3 m: distant "
+                            "cameras' estimates are often 1-2 m off with honest covariances, measured)")
     joint: bool = p(False, "-", "fuse by joint least squares over all cameras' keypoints")
-    gate: float = p(3.5, "-", "with 3+ cameras, estimates whose Mahalanobis distance to the cluster's "
-                    "coordinate median exceeds this are left out of the fused mean")
+    gate: float = p(3.0, "-", "with 3+ cameras, estimates whose Mahalanobis distance to the cluster's "
+                    "medoid (multivariate median) exceeds this are left out of the fused mean")
     fps: float = p(0.0, "Hz", "camera frame rate setting the window; 0 = from the data (median frame spacing)")
     max_latency: float = p(0.5, "s", "aggregate: a time window waits at most this long (wall clock) for "
                            "late cameras once another camera has moved past it")
     joint_height: bool = p(True, "-", "joint: also solve the person height when 2+ cameras see them")
+    common_sigma: float = p(0.03, "m", "error shared by all cameras (pose, sway, body model) added to the fused "
+                            "covariance; 0.03 makes the fused chi^2 honest on the bench scene (measured)")
     sync_reference: str = p("frame", "-", "Algorithm 1 row 20: 'frame' centres the next window one frame after "
                             "the group's mean time; 'seed' = max(times) + window as printed in seed 000")
 
