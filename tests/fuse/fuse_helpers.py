@@ -51,3 +51,52 @@ def project_person(cam: Camera, xy, height: float, ratios: np.ndarray, biases: n
     if noise_px and rng is not None:
         uv = uv + rng.normal(0.0, noise_px, uv.shape)
     return np.c_[uv, np.full(17, 0.9)]
+
+
+def camera_dict(cam: Camera) -> dict:
+    return {"name": cam.name, "image_size": list(cam.image_size), "K": cam.K.tolist(), "dist": cam.dist.tolist(),
+            "rvec": cam.rvec.tolist(), "tvec": cam.tvec.tolist()}
+
+
+def crossing_scene(n_cameras: int = 3, duration: float = 6.0, fps: float = 10.0, occluder: bool = True,
+                   time_offsets: dict | None = None) -> dict:
+    """Two people crossing a 6 m square seen by a ring of cameras, a box occluder between them (scene dict)."""
+    cams = []
+    for c in ring_cameras(n_cameras, radius=8.0, height=3.0):
+        d = camera_dict(c)
+        if time_offsets and c.name in time_offsets:
+            d["time_offset"] = time_offsets[c.name]
+        cams.append(d)
+    scene = {
+        "name": "crossing", "fps": fps, "duration": duration, "seed": 0, "cameras": cams,
+        "people": [
+            {"id": 1, "height": 1.85, "start": [-3.0, -0.8], "speed": 1.0, "path": [{"to": [3.0, -0.8]}]},
+            {"id": 2, "height": 1.65, "start": [0.8, -3.0], "speed": 1.0, "path": [{"to": [0.8, 3.0]}]},
+        ],
+        "detector": {"pixel_sigma": 0.01, "miss_person": 0.0, "miss_keypoint": 0.0},
+    }
+    if occluder:
+        scene["occluders"] = [{"box": {"min": [-0.6, -0.6, 0.0], "max": [0.6, 0.6, 1.0]}, "name": "machine"}]
+    return scene
+
+
+def write_scene(scene: dict, folder) -> tuple[list, list, list[dict]]:
+    """Simulate ``scene``; write <camera>.yaml and <camera>.jsonl into ``folder``; (camera paths, kp paths, truth)."""
+    from pathlib import Path
+
+    from occpos.pose.keypoints import KeypointsWriter
+    from occpos.simulate import run_scene
+
+    res = run_scene(scene, seed=0)
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    cam_paths, kp_paths = [], []
+    for name, cam in res.cameras.items():
+        cp, kp = folder / f"{name}.yaml", folder / f"{name}.jsonl"
+        cam.save(cp)
+        with KeypointsWriter(kp) as w:
+            for fk in res.frames[name]:
+                w.write(fk)
+        cam_paths.append(cp)
+        kp_paths.append(kp)
+    return cam_paths, kp_paths, res.truth

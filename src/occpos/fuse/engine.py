@@ -76,9 +76,10 @@ def fuse_window(estimates: list[PersonEstimate], cfg: Any, cameras: dict[str, Ca
             out.append(fuse_joint(members, cameras, body, height_sigma=sigma, solve_height=fc.joint_height,
                                   pixel_sigma=cfg.estimate.pixel_sigma,
                                   min_keypoint_conf=cfg.estimate.min_keypoint_conf,
-                                  conf_floor=cfg.estimate.conf_floor, gate=fc.gate))
+                                  conf_floor=cfg.estimate.conf_floor, gate=fc.gate,
+                                  common_sigma=fc.common_sigma))
         else:
-            out.append(fuse_mean(members, fc.gate))
+            out.append(fuse_mean(members, fc.gate, fc.common_sigma))
     return out
 
 

@@ -4,9 +4,11 @@ Two methods:
 
 - :func:`fuse_mean` — covariance-weighted mean in information form, ``P = (sum C_i^-1)^-1``,
   ``x = P sum C_i^-1 x_i`` (the minimum-variance combination of independent Gaussian estimates), after a
-  median-based outlier gate: with three or more cameras, an estimate whose Mahalanobis distance (under its own
-  covariance) to the coordinate-wise median exceeds ``gate`` is left out (the median survives one bad camera
-  of three; the mean does not).
+  median-based outlier gate: with three or more cameras, an estimate whose Mahalanobis distance (under the
+  summed covariances) to the cluster's medoid (the multivariate median: the member with the least summed
+  distance to the others) exceeds ``gate`` is left out (the median survives one bad camera of three; the mean
+  does not). Complete-linkage clusters have every pairwise distance below ``cluster_distance``, so the gate
+  acts when it is set below the cut (the default: cut 5, gate 3).
 - :func:`fuse_joint` — one least-squares problem over every camera's keypoints: unknowns the feet position
   ``(x, y)`` and (optionally) the person height ``h``; each keypoint ``k`` of camera ``c`` is predicted at the
   3D point ``(x + b_k, y + b'_k, r_k h)`` (body-model ratio ``r_k`` and floor bias ``b_k``; thesis eqs. 4.7-4.8
@@ -81,8 +83,12 @@ def _merged_record(members: list[PersonEstimate], xy: np.ndarray, cov: np.ndarra
         floor_points=None, bbox=best.bbox, extra=extra)
 
 
-def fuse_mean(members: list[PersonEstimate], gate: float = 3.5) -> PersonEstimate:
-    """Covariance-weighted mean of one cluster's estimates (median-gated with 3+ members), method 'fused'."""
+def fuse_mean(members: list[PersonEstimate], gate: float = 3.5, common_sigma: float = 0.0) -> PersonEstimate:
+    """Covariance-weighted mean of one cluster's estimates (median-gated with 3+ members), method 'fused'.
+
+    ``common_sigma`` (m): error shared by every camera (the body's pose and sway relative to the feet, body-model
+    error), which averaging cannot remove: ``common_sigma^2 I`` is added to the fused covariance of 2+ cameras.
+    """
     if not members:
         raise ValueError("empty cluster")
     xs = np.array([m.xy for m in members], float).reshape(-1, 2)
@@ -90,15 +96,20 @@ def fuse_mean(members: list[PersonEstimate], gate: float = 3.5) -> PersonEstimat
     infos = np.linalg.inv(covs)                                   # (n, 2, 2) information matrices
     keep = np.ones(len(members), bool)
     if len(members) >= 3:
-        d = xs - np.median(xs, axis=0)                            # (n, 2) offsets from the coordinate median
-        m2 = np.einsum("ni,nij,nj->n", d, infos, d)               # squared Mahalanobis distances
-        keep = m2 <= gate * gate
-        if not keep.any():
-            keep[np.argmin(m2)] = True
+        # median of the cluster = its medoid, the member with the least summed Mahalanobis distance (under the
+        # summed covariances, as in clustering) to the others; members farther than `gate` from it are left out
+        d = xs[:, None, :] - xs[None, :, :]                                   # (n, n, 2)
+        s = covs[:, None] + covs[None, :]                                     # (n, n, 2, 2)
+        m2 = np.einsum("abi,abij,abj->ab", d, np.linalg.inv(s), d)            # (n, n) squared distances
+        medoid = int(np.argmin(np.sqrt(np.maximum(m2, 0)).sum(axis=1)))
+        keep = m2[medoid] <= gate * gate
+        keep[medoid] = True
     info = infos[keep].sum(axis=0)
     cov = np.linalg.inv(info)                                     # P = (sum C_i^-1)^-1
     xy = cov @ np.einsum("nij,nj->i", infos[keep], xs[keep])      # x = P sum C_i^-1 x_i
     used = [m for m, k in zip(members, keep, strict=True) if k]
+    if len(used) >= 2:
+        cov = cov + np.eye(2) * common_sigma ** 2
     out = _merged_record(used, xy, cov, "fused")
     out.extra["cameras_all"] = _cameras_label(members)
     out.extra["gated_out"] = int((~keep).sum())
@@ -118,14 +129,14 @@ def _person_pixel_height(kp: np.ndarray, ratios: np.ndarray, ok: np.ndarray) -> 
 
 def fuse_joint(members: list[PersonEstimate], cameras: dict[str, Camera], body: JointBody, *,
                height_sigma: float = 0.08, solve_height: bool = True, pixel_sigma: float = 2.0,
-               min_keypoint_conf: float = 0.3, conf_floor: float = 0.05, gate: float = 3.5
-               ) -> PersonEstimate:
+               min_keypoint_conf: float = 0.3, conf_floor: float = 0.05, gate: float = 3.5,
+               common_sigma: float = 0.0) -> PersonEstimate:
     """Joint multi-view least squares over the cluster's keypoints (method 'joint').
 
     Falls back to :func:`fuse_mean` when a member has no camera or keypoints, or fewer than 2 keypoints are
     usable. ``height_sigma`` (m) is the prior's standard deviation around the members' height.
     """
-    start = fuse_mean(members, gate)
+    start = fuse_mean(members, gate, common_sigma)
     usable = [m for m in members if m.camera in cameras and not m.extra.get("no_keypoints")
               and cameras[m.camera].has_pose]
     if len(usable) != len(members) or len({m.camera for m in members}) < 2:
@@ -215,7 +226,8 @@ def fuse_joint(members: list[PersonEstimate], cameras: dict[str, Camera], body: 
         cov = cov + np.outer(gh, gh) * height_sigma ** 2
     if not np.all(np.isfinite(theta)) or np.linalg.norm(theta[:2] - start.xy) > 2.0:
         return start  # 2 m away from the mean: the solve went wrong (bad keypoints); keep the mean
-    out = _merged_record(members, theta[:2], 0.5 * (cov + cov.T), "joint",
+    cov = 0.5 * (cov + cov.T) + np.eye(2) * common_sigma ** 2  # shared error (see fuse_mean)
+    out = _merged_record(members, theta[:2], cov, "joint",
                          height=float(theta[2]) if npar == 3 else None)
     out.extra["joint_height"] = float(theta[2]) if npar == 3 else None
     return out

@@ -1,0 +1,319 @@
+#!/usr/bin/env python
+"""Fusion benchmarks (numbers for docs/multicamera.md).
+
+  python scripts/bench_fusion.py accuracy [--duration 30] [--out /tmp/bench_fusion]
+      fused (weighted mean, joint) vs best single camera, 1..4 WILDTRACK cameras, people crossing behind
+      occluders (scene built here from ../shared/data/wildtrack-calibration, or scenes/wildtrack_multicam.yaml
+      when it exists and --scene is given).
+  python scripts/bench_fusion.py throughput [--frames 3000] [--cameras 10] [--people 10]
+      aggregator core (sync + cluster + fuse + track) macro-messages/s and CPU %, without MQTT.
+  python scripts/bench_fusion.py mqtt [--frames 2000]
+      the same load end to end through a real Mosquitto (publishers in a child process).
+  python scripts/bench_fusion.py scaling
+      cost per fused frame (ms) vs people x cameras.
+
+Everything is seeded; the machine is shared, so timings vary by some 10-20 % between runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+WILDTRACK = Path(os.environ.get("OCCPOS_SHARED_DATA", REPO.parent / "shared" / "data")) / "wildtrack-calibration" \
+    / "wildtrack_calibration_values.json"
+ORDER = ["CVLab1", "IDIAP2", "CVLab3", "IDIAP3"]  # best coverage of the x -2..8, y 1..11 m area first (measured)
+
+
+# ------------------------------------------------------------------------------------------------ scene
+def wildtrack_cameras() -> list[dict]:
+    d = json.loads(WILDTRACK.read_text())
+    out = []
+    for name in ORDER:
+        c = d["cameras"][name]
+        out.append({"name": name, "image_size": d["image_size"], "K": c["K"], "dist": [0, 0, 0, 0, 0],
+                    "rvec": c["rvec"], "tvec": [v / 100.0 for v in c["tvec_cm"]]})  # cm -> m
+    return out
+
+
+def wildtrack_scene(duration: float, seed: int = 0) -> dict:
+    """Six people walking across the 10 m x 10 m area that 4-6 WILDTRACK cameras see, three machines (boxes
+    1.0-1.3 m high) and a 0.9 m wall hiding legs from some views."""
+    rng = np.random.default_rng(seed)
+    people = []
+    heights = [1.62, 1.70, 1.75, 1.80, 1.86, 1.92]  # m, spread around the 1.75 m default (assumed population)
+    for i, h in enumerate(heights):
+        pts = rng.uniform([-1.5, 1.5], [7.5, 10.5], (6, 2))
+        people.append({"id": i + 1, "height": h, "start": pts[0].round(2).tolist(),
+                       "speed": float(rng.uniform(0.8, 1.4)),
+                       "path": [{"to": p.round(2).tolist()} for p in pts[1:]] + [{"pause": 3.0}]})
+    return {
+        "name": "wildtrack_bench", "fps": 10.0, "duration": duration, "seed": seed, "cameras": wildtrack_cameras(),
+        "people": people,
+        "occluders": [
+            {"box": {"min": [0.5, 3.5, 0.0], "max": [2.0, 5.0, 1.2]}, "name": "machine1"},
+            {"box": {"min": [4.0, 6.5, 0.0], "max": [5.5, 8.0, 1.3]}, "name": "machine2"},
+            {"box": {"min": [2.5, 8.5, 0.0], "max": [3.5, 9.5, 1.0]}, "name": "trolley"},
+            {"plane": {"a": [5.5, 2.0], "b": [7.5, 4.0], "z": [0.0, 0.9]}},
+        ],
+        "detector": {"pixel_sigma": 0.015, "miss_keypoint": 0.02, "miss_person": 0.01, "invented_ankle": 0.05},
+    }
+
+
+# --------------------------------------------------------------------------------------------- accuracy
+def _evaluate(rows: list[dict], truth: list[dict], fps: float) -> dict:
+    from occpos.evaluate.trajectory import evaluate_trajectory
+
+    # fused windows are numbered by window; map them to the scene frame by their time
+    rows = [{**r, "frame": int(round(r["time"] * fps))} for r in rows]
+    m = evaluate_trajectory(rows, truth, gate=0.5, include_predicted=True)
+    return {k: m[k] for k in ("MODA", "MODP", "precision", "recall", "mean_error", "median_error", "p90_error",
+                              "IDF1", "IDSW") if k in m}
+
+
+def _run_engine(cfg, messages: dict, names: list[str], cameras: dict, body) -> tuple[list[dict], list[dict]]:
+    """Tracks (positions rows) and raw fused detections of an engine run over the cached per-camera messages."""
+    import heapq
+
+    from occpos.fuse.engine import FusionEngine
+    from occpos.track.output import row_record
+
+    eng = FusionEngine(cfg, cameras, body, fps=10.0, expected=names)
+    rows, dets = [], []
+    for msg in heapq.merge(*[messages[n] for n in names], key=lambda m: (m.time, m.camera)):
+        eng.push(msg)
+        for ff in eng.poll():
+            rows += [row_record(r, ("cameras",)) for r in ff.rows]
+            dets += [{"frame": ff.macro.index, "time": ff.macro.time, "track_id": i, "x": e.xy[0], "y": e.xy[1]}
+                     for i, e in enumerate(ff.fused)]
+    for ff in eng.flush():
+        rows += [row_record(r, ("cameras",)) for r in ff.rows]
+        dets += [{"frame": ff.macro.index, "time": ff.macro.time, "track_id": i, "x": e.xy[0], "y": e.xy[1]}
+                 for i, e in enumerate(ff.fused)]
+    return rows, dets
+
+
+def accuracy(args: argparse.Namespace) -> dict:
+    from occpos.config import Config
+    from occpos.estimate.body import BodyModel
+    from occpos.fuse.node import CameraPipeline
+    from occpos.simulate import run_scene
+
+    scene = args.scene or wildtrack_scene(args.duration)
+    t0 = time.perf_counter()
+    res = run_scene(scene, seed=args.seed)
+    body = BodyModel.default()
+    cfg = Config()
+    messages = {}
+    for name, cam in res.cameras.items():
+        pipe = CameraPipeline(cam, body, cfg)
+        messages[name] = [pipe.message(fk) for fk in res.frames[name]]
+    print(f"simulated + per-camera estimation: {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    names_all = [n for n in ORDER if n in res.cameras] or list(res.cameras)
+    single = {}
+    for n in names_all:
+        rows, dets = _run_engine(cfg, messages, [n], res.cameras, body)
+        single[n] = {"tracks": _evaluate(rows, res.truth, 10.0), "detections": _evaluate(dets, res.truth, 10.0)}
+    table = []
+    for k in range(1, len(names_all) + 1):
+        names = names_all[:k]
+        best = min(names, key=lambda n: single[n]["tracks"]["mean_error"])
+        entry = {"cameras": names, "best_single": best, "single": single[best]}
+        for method, joint in (("mean", False), ("joint", True)):
+            c = Config()
+            c.fuse.joint = joint
+            rows, dets = _run_engine(c, messages, names, res.cameras, body)
+            entry[method] = {"tracks": _evaluate(rows, res.truth, 10.0), "detections": _evaluate(dets, res.truth, 10.0)}
+        table.append(entry)
+        print(json.dumps({"k": k, "best_single": best,
+                          "single_err": single[best]["tracks"]["mean_error"],
+                          "mean_err": entry["mean"]["tracks"]["mean_error"],
+                          "joint_err": entry["joint"]["tracks"]["mean_error"]}), file=sys.stderr)
+    return {"scene": scene if isinstance(scene, str) else scene["name"], "duration_s": args.duration,
+            "truth_rows": len(res.truth), "single": single, "table": table}
+
+
+# ------------------------------------------------------------------------------------------- throughput
+def synthetic_messages(n_cameras: int, n_people: int, n_frames: int, fps: float = 10.0, seed: int = 0,
+                       jitter: float = 0.005) -> list:
+    """Per-camera messages of ``n_people`` walking people seen by every camera (estimates with noise)."""
+    from occpos.estimate.records import PersonEstimate
+    from occpos.fuse.messages import CameraMessage
+
+    rng = np.random.default_rng(seed)
+    start = rng.uniform(0, 20, (n_people, 2))
+    vel = rng.normal(0, 0.8, (n_people, 2))
+    msgs = []
+    kp = np.zeros((17, 3))
+    for f in range(n_frames):
+        t = f / fps
+        pos = start + vel * t
+        for c in range(n_cameras):
+            cam = f"cam{c:02d}"
+            tc = t + rng.normal(0, jitter)
+            ests = []
+            for p in range(n_people):
+                a = rng.uniform(0, np.pi)
+                R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+                cov = R @ np.diag([0.15 ** 2, 0.03 ** 2]) @ R.T
+                xy = pos[p] + rng.multivariate_normal([0, 0], cov)
+                ests.append(PersonEstimate(xy=xy, cov=cov, keypoints=kp, score=0.9, n_used=12, height=1.75,
+                                           camera=cam, frame=f, time=tc))
+            msgs.append(CameraMessage(cam, f, tc, ests))
+    return msgs
+
+
+def core_rate(n_cameras: int, n_people: int, n_frames: int) -> dict:
+    from occpos.config import Config
+    from occpos.fuse.engine import FusionEngine
+
+    msgs = synthetic_messages(n_cameras, n_people, n_frames)
+    eng = FusionEngine(Config(), fps=10.0, expected=[f"cam{c:02d}" for c in range(n_cameras)])
+    w0, c0 = time.perf_counter(), time.process_time()
+    frames = 0
+    for m in msgs:
+        eng.push(m)
+        frames += len(eng.poll())
+    frames += len(eng.flush())
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    return {"cameras": n_cameras, "people": n_people, "frames": frames, "wall_s": wall,
+            "macro_per_s": frames / wall, "ms_per_frame": 1000 * wall / frames, "cpu_percent": 100 * cpu / wall,
+            "people_per_frame_out": None}
+
+
+def throughput(args: argparse.Namespace) -> dict:
+    r = core_rate(args.cameras, args.people, args.frames)
+    print(json.dumps(r), file=sys.stderr)
+    return r
+
+
+def scaling(args: argparse.Namespace) -> dict:
+    rows = []
+    for cams in (1, 2, 4, 10, 20):
+        for people in (1, 5, 10, 20):
+            n = max(100, int(2000 / (cams * max(people, 1)) * 5))
+            r = core_rate(cams, people, min(n, 1000))
+            rows.append(r)
+            print(f"cameras={cams:2d} people={people:2d}: {r['ms_per_frame']:.3f} ms/frame", file=sys.stderr)
+    return {"rows": rows}
+
+
+# ----------------------------------------------------------------------------------------------- MQTT
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _publisher_proc(url: str, n_cameras: int, n_people: int, n_frames: int, ready, go) -> None:
+    from occpos.config import Config
+    from occpos.fuse.messages import encode_estimates
+    from occpos.fuse.mqtt import EstimatePublisher
+
+    cfg = Config()
+    msgs = synthetic_messages(n_cameras, n_people, n_frames)
+    payloads = [(m.camera, encode_estimates(m.camera, m.frame, m.time, m.estimates, include_keypoints=True))
+                for m in msgs]
+    pubs = {f"cam{c:02d}": EstimatePublisher(url, f"cam{c:02d}", cfg.mqtt, wait_connected=10)
+            for c in range(n_cameras)}
+    ready.set()
+    go.wait()
+    for cam, p in payloads:
+        pubs[cam].publish_payload(p)
+    for p in pubs.values():
+        p.close()
+
+
+def mqtt_throughput(args: argparse.Namespace) -> dict:
+    from occpos.config import Config
+    from occpos.fuse.runner import run_aggregator
+
+    mosq = shutil.which("mosquitto") or "/usr/sbin/mosquitto"
+    port = _free_port()
+    tmp = Path(tempfile.mkdtemp(prefix="bench_mqtt_"))
+    (tmp / "m.conf").write_text(f"listener {port} 127.0.0.1\nallow_anonymous true\npersistence false\n"
+                                "max_queued_messages 100000\n")
+    broker = subprocess.Popen([mosq, "-c", str(tmp / "m.conf")], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(0.5)
+        url = f"mqtt://127.0.0.1:{port}"
+        ctx = mp.get_context("spawn")
+        ready, go = ctx.Event(), ctx.Event()
+        proc = ctx.Process(target=_publisher_proc, args=(url, args.cameras, args.people, args.frames, ready, go))
+        proc.start()
+        ready.wait(60)
+        cfg = Config()
+        import threading
+
+        stop = threading.Event()
+        result: dict = {}
+
+        def agg() -> None:
+            result.update(run_aggregator(url, "occpos/+/people", tmp / "out", cfg, fps=10.0,
+                                         expected=[f"cam{c:02d}" for c in range(args.cameras)],
+                                         progress=False, stop=stop))
+
+        th = threading.Thread(target=agg)
+        c0 = time.process_time()
+        th.start()
+        time.sleep(1.0)
+        w0 = time.perf_counter()
+        go.set()
+        expect = args.frames
+        out = tmp / "out" / "fused.jsonl"
+        while time.perf_counter() - w0 < 300:
+            time.sleep(0.2)
+            n = sum(1 for _ in out.open()) if out.exists() else 0
+            if n >= expect - 2:
+                break
+        wall = time.perf_counter() - w0
+        cpu = time.process_time() - c0
+        stop.set()
+        th.join(30)
+        proc.join(30)
+        return {"cameras": args.cameras, "people": args.people, "frames_published": args.frames,
+                "fused_frames": result.get("fused_frames"), "received": result.get("received"),
+                "wall_s": wall, "macro_per_s": (result.get("fused_frames") or 0) / wall,
+                "messages_per_s": (result.get("received") or 0) / wall,
+                "aggregator_cpu_percent": 100 * cpu / wall, "core_s": result.get("core_s"),
+                "core_macro_per_s": (result.get("fused_frames") or 0) / max(result.get("core_s") or 1e-9, 1e-9),
+                "sync": result.get("sync"), "bytes": result.get("bytes")}
+    finally:
+        broker.terminate()
+        broker.wait(5)
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("what", choices=["accuracy", "throughput", "mqtt", "scaling"])
+    ap.add_argument("--duration", type=float, default=30.0, help="scene length (s)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--scene", default=None, help="scene YAML instead of the built-in WILDTRACK scene")
+    ap.add_argument("--frames", type=int, default=3000)
+    ap.add_argument("--cameras", type=int, default=10)
+    ap.add_argument("--people", type=int, default=10)
+    ap.add_argument("--json", type=Path, default=None, help="write the result here")
+    args = ap.parse_args()
+    fn = {"accuracy": accuracy, "throughput": throughput, "mqtt": mqtt_throughput, "scaling": scaling}[args.what]
+    res = fn(args)
+    text = json.dumps(res, indent=1, default=float)
+    if args.json:
+        args.json.write_text(text)
+    print(text if args.what != "accuracy" else json.dumps(res["table"], indent=1, default=float))
+
+
+if __name__ == "__main__":
+    main()
