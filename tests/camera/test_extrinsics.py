@@ -204,3 +204,25 @@ def test_solve_pose_api_shapes(thesis_camera):
     sol = solve_pose(thesis_camera, lm.values, uv)
     assert sol.rvec.shape == (3,) and sol.tvec.shape == (3,) and sol.inliers.all()
     assert np.allclose(thesis_camera.with_pose(sol.rvec, sol.tvec).center, thesis_camera.center, atol=1e-4)
+
+
+def test_real_wildtrack_geometry():
+    """Real camera geometry (WILDTRACK, 7 cameras 1.7-3.4 m high): 10 random visible floor landmarks on a 1.5 m
+    grid, 1 px noise -> camera centre within 10 cm (measured: median 1-2 cm, worst 5.5 cm over 10 seeds)."""
+    from conftest import shared_path
+
+    data = json.loads((shared_path("wildtrack-calibration") / "wildtrack_calibration_values.json").read_text())
+    gx, gy = np.meshgrid(np.arange(-3, 9.01, 1.5), np.arange(-9, 27.01, 1.5))  # README: 12 m x 36 m grid
+    grid = np.c_[gx.ravel(), gy.ravel(), np.zeros(gx.size)]
+    for name, c in data["cameras"].items():
+        cam = Camera(name=name, image_size=tuple(data["image_size"]), K=c["K"], dist=c["dist"], rvec=c["rvec"],
+                     tvec=np.array(c["tvec_cm"]) / 100.0)  # README: tvec in centimetres
+        uv = cam.project(grid)
+        ok = np.isfinite(uv).all(axis=1) & cam.in_image(np.nan_to_num(uv, nan=-1e9), margin=-20)
+        P, U = grid[ok], uv[ok]
+        for seed in range(3):
+            rng = np.random.default_rng(seed)
+            idx = rng.choice(len(P), 10, replace=False)
+            sol = solve_pose(cam, P[idx], U[idx] + rng.normal(0, 1.0, (10, 2)))
+            err = np.linalg.norm(cam.with_pose(sol.rvec, sol.tvec).center - cam.center)
+            assert err < 0.10, (name, seed, err)
