@@ -42,6 +42,11 @@ def test_glob_and_single_image(tmp_path):
     folder = write_images(tmp_path / "mix", ["c_1.jpg", "c_2.jpg", "c_10.jpg", "d_1.jpg"])
     with open_source(str(folder / "c_*.jpg")) as src:
         assert [decode_index(f.image) for f in src] == [0, 1, 2]
+    (folder / "c_notes.txt").write_text("not an image")
+    with open_source(str(folder / "c_*")) as src:
+        assert src.frame_count == 3
+    with pytest.raises(SourceError, match="matches 1 files but no images"):
+        open_source(str(folder / "c_*.txt"))
     with open_source(folder / "d_1.jpg") as src:
         frames = list(src)
     assert len(frames) == 1 and frames[0].time == 0.0

@@ -3,7 +3,8 @@
 Source specs:
 
 * a folder: every file in it with an image extension (:data:`IMAGE_EXTENSIONS`, case-insensitive), not recursive;
-* a glob pattern (contains ``*``, ``?`` or ``[``), e.g. ``'frames/cam1_*.png'`` (quote it in the shell);
+* a glob pattern (contains ``*``, ``?`` or ``[``), e.g. ``'frames/cam1_*.png'`` (quote it in the shell); only
+  matches with an image extension are used;
 * a single image file (a one-frame sequence).
 
 ``Frame.time`` is ``index / fps`` (images carry no time stamps; fps 1 when not given, so pass ``fps``).
@@ -44,9 +45,13 @@ def list_images(spec: str | Path) -> list[Path]:
     """Image files of a folder or glob, naturally sorted; SourceError when there are none."""
     spec_s = str(spec)
     if is_glob(spec_s):
-        files = [Path(f) for f in glob.glob(spec_s) if Path(f).is_file()]
-        if not files:
+        matches = [Path(f) for f in glob.glob(spec_s) if Path(f).is_file()]
+        if not matches:
             raise SourceError(f"{spec_s}: the pattern matches no files")
+        files = [f for f in matches if f.suffix.lower() in IMAGE_EXTENSIONS]
+        if not files:
+            raise SourceError(f"{spec_s}: the pattern matches {len(matches)} files but no images (expected files "
+                              "ending in .jpg, .png, .bmp, .tif, ...)")
     elif Path(spec_s).is_file() and Path(spec_s).suffix.lower() in IMAGE_EXTENSIONS:
         files = [Path(spec_s)]  # a single image: a one-frame sequence
     else:

@@ -20,6 +20,11 @@ outage must be visible):
   ``max_downtime`` set, a stream down longer than that ends the iteration with a SourceError (so a supervisor
   can raise an alarm and exit 4); ``reconnect=False`` ends the iteration cleanly at the first loss;
 * a stream whose resolution changes across a reconnection raises SourceError (the calibration no longer holds).
+
+Known limits: a frozen stream (connection open, no data) is noticed after ``read_timeout`` plus FFmpeg's and the
+decoder's delay (~3 s measured with ``read_timeout=1``); the frames FFmpeg buffers while probing a new connection
+(``analyzeduration``, 0.5 s) are decoded in a burst and stamped when decoded, so the first few timestamps after
+each (re)connection are closer together than the capture times were.
 """
 
 from __future__ import annotations
