@@ -81,6 +81,9 @@ class TrackConfig:
     high_score: float = p(0.25, "-", "detections scoring at least this enter the first pass and may start "
                           "tracks (keep equal to pose.conf; the pose stage then runs with conf = low_score)")
     birth_hits: int = p(3, "frames", "hits needed before a track is confirmed")
+    meas_sigma_floor: float = p(0.10, "m", "added in quadrature to each estimate's standard deviation in the "
+                                "tracker (errors the per-frame covariance misses: pose-model keypoint bias, body "
+                                "shape; the thesis measured 8 cm on real footage)")
     max_coast: float = p(2.0, "s", "a lost track is predicted (coasts) this long, then deleted")
     standing_speed: float = p(0.15, "m/s", "below this speed a track is 'standing'")
     smooth: bool = p(False, "-", "run the RTS smoother over each track after the run (offline)")

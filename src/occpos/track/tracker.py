@@ -131,6 +131,16 @@ class Tracker:
         self.frames = 0
         self._last_frame_seen: int | None = None
 
+    def _R(self, est: PersonEstimate) -> np.ndarray:
+        """(2, 2) measurement covariance of an estimate: its own plus ``meas_sigma_floor``^2 I.
+
+        Measured here on PETS S2.L1 (frames 400-794, scripts/evaluate_pets.py): the per-frame covariances are
+        overconfident against the foot-point truth (NEES median 4.5-6 where 1.39 is expected for 2 dof), which
+        made the Mahalanobis gate drop true matches and spawn duplicate tracks; the floor fixes that.
+        """
+        floor = getattr(self.cfg, "meas_sigma_floor", 0.0)
+        return np.asarray(est.cov, float).reshape(2, 2) + floor ** 2 * np.eye(2)
+
     # ------------------------------------------------------------------ association
     def _match(self, tracks: list[Track], dets: list[int], estimates: list[PersonEstimate],
                fresh_frame: int | None) -> list[tuple[int, int]]:
@@ -141,7 +151,7 @@ class Tracker:
         pred_xy = np.array([t.filter.kf.x[:2, 0] for t in tracks])                  # (T, 2)
         pred_cov = np.array([t.filter.kf.P[:2, :2] for t in tracks])                # (T, 2, 2)
         meas_xy = np.array([estimates[d].xy for d in dets], float).reshape(-1, 2)   # (D, 2)
-        meas_cov = np.array([estimates[d].cov for d in dets], float).reshape(-1, 2, 2)
+        meas_cov = np.array([self._R(estimates[d]) for d in dets], float).reshape(-1, 2, 2)
         d2 = mahalanobis2(pred_xy, pred_cov, meas_xy, meas_cov)
         dist = np.linalg.norm(meas_xy[None] - pred_xy[:, None], axis=-1)
         img = None
@@ -188,7 +198,7 @@ class Tracker:
                 if new is not None:
                     new.extra = {**est.extra, **new.extra}
                     estimates[d] = est = new
-            t.filter.update(est.xy, est.cov)
+            t.filter.update(est.xy, self._R(est))
             t.last_frame, t.last_time = frame, float(time)
             t.keypoints, t.method, t.n_used, t.z = est.keypoints, est.method, int(est.n_used), float(est.z)
             t.extra = {k: v for k, v in est.extra.items() if k != "height_measurement" and isinstance(v, _SCALAR)}
@@ -215,7 +225,7 @@ class Tracker:
             if d in matched_dets:
                 continue
             est = estimates[d]
-            t = Track(filter=TrackFilter(np.asarray(est.xy, float), np.asarray(est.cov, float), time,
+            t = Track(filter=TrackFilter(np.asarray(est.xy, float), self._R(est), time,
                                          cfg.process_noise),
                       height=self._height_factory(), first_frame=frame, first_time=float(time),
                       last_frame=frame, last_time=float(time), keypoints=est.keypoints, method=est.method,

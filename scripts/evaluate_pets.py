@@ -1,0 +1,299 @@
+#!/usr/bin/env python
+"""PETS 2009 S2.L1 View_001 end-to-end accuracy (issue 4, section 6): pose -> body fit -> tracking -> MOD metrics.
+
+Protocol:
+
+1. keypoints of the whole video from the bundled pose model at 1280x960 px (``--keypoints`` reuses a cached
+   file; otherwise the model runs here, a few minutes on 2 cores) with ``conf = track.low_score`` so partly
+   hidden people reach the tracker's second pass; times = frame / 7 fps (PETS nominal rate);
+2. body model fitted on frames 0-399 with the derived foot points as truth (``occpos body fit --truth``);
+   where that command is not available the shipped default body model is used, and the output says so;
+3. ``occpos track --keypoints`` on frames 400-794 (the method under test, and ``--method box``: the naive
+   box-bottom-centre floor point the thesis replaced, same detections, same tracker);
+4. truth: ``DERIVED_footpoint_world_View001.csv`` (mm -> m) for the (frame, id) pairs of
+   ``PETS2009-S2L1-cropped.xml`` (people inside the tracking area). Estimates that the per-frame Hungarian
+   (0.5 m gate) assigns to an annotated person *outside* the area are removed first (don't-care: they are
+   correct detections of people the cropped annotation excludes), then ``occpos.evaluate.trajectory``
+   (SIMULATE engineer's CLEAR-MOD evaluator) gives MODA, MODP (= 1 - mean matched distance / gate), precision,
+   recall and matched errors;
+5. hidden people: a target is "partly hidden" in a frame when its annotated box overlaps the lamp post or the
+   sign (pixel regions below, read off frame 0) or overlaps by >= 10 % of its area the box of another annotated
+   person whose box bottom is lower in the image (closer to the camera, so in front). Reported: their recall
+   and matched error.
+
+Also reported, untracked: every detection with score >= track.high_score estimated alone per frame (both
+methods), which shows what the tracker adds.
+
+Usage: ``python scripts/evaluate_pets.py [--keypoints KP.jsonl] [--workdir runs/pets] [--json OUT.json]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+DATA = REPO.parent / "shared" / "data" / "pets2009-s2l1"
+CAMERA = REPO / "calib" / "pets2009_view001.yaml"
+FPS = 7.0                 # PETS 2009 nominal frame rate (data README: the AVI header's 10 fps is wrong)
+FIT_FRAMES = (0, 399)     # issue 4 section 6
+EVAL_FRAMES = (400, 794)
+GATE = 0.5                # m, issue 4 section 6
+POSE_IMGSZ = (1280, 960)  # px, issue 4 section 6
+# Static occluders in View_001 pixels [x0, y0, x1, y1], read off frame 0 with a 50 px grid (measured here):
+OCCLUDERS = {"lamp_post": (420, 55, 439, 394), "sign": (412, 200, 446, 245)}
+PERSON_OVERLAP = 0.10     # fraction of a box's area covered by a closer person's box to call it hidden
+
+
+def log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def read_boxes(path: Path) -> dict[tuple[int, int], tuple[float, float, float, float]]:
+    """PETS XML -> {(frame, id): (x0, y0, x1, y1)} pixels."""
+    out = {}
+    for fr in ET.parse(path).getroot().iter("frame"):
+        f = int(fr.get("number"))
+        for ob in fr.iter("object"):
+            b = ob.find("box")
+            h, w, xc, yc = (float(b.get(k)) for k in ("h", "w", "xc", "yc"))
+            out[(f, int(ob.get("id")))] = (xc - w / 2, yc - h / 2, xc + w / 2, yc + h / 2)
+    return out
+
+
+def read_truth(path: Path) -> dict[tuple[int, int], tuple[float, float]]:
+    with open(path) as fh:
+        return {(int(r["frame"]), int(r["id"])): (float(r["X_mm"]) / 1000, float(r["Y_mm"]) / 1000)
+                for r in csv.DictReader(fh)}
+
+
+def _inter(a, b) -> float:
+    w = min(a[2], b[2]) - max(a[0], b[0])
+    h = min(a[3], b[3]) - max(a[1], b[1])
+    return max(w, 0.0) * max(h, 0.0)
+
+
+def hidden_set(targets: set, all_boxes: dict) -> dict[tuple[int, int], str]:
+    """{(frame, id): reason} for targets partly hidden by the lamp post, the sign or a closer person."""
+    by_frame: dict[int, list[int]] = {}
+    for f, i in all_boxes:
+        by_frame.setdefault(f, []).append(i)
+    out = {}
+    for f, i in targets:
+        b = all_boxes.get((f, i))
+        if b is None:
+            continue
+        area = (b[2] - b[0]) * (b[3] - b[1])
+        for name, o in OCCLUDERS.items():
+            if _inter(b, o) > 0:
+                out[(f, i)] = name
+        for j in by_frame[f]:
+            if j != i:
+                o = all_boxes[(f, j)]
+                if o[3] > b[3] and _inter(b, o) >= PERSON_OVERLAP * area:
+                    out[(f, i)] = "person"
+    return out
+
+
+def ensure_keypoints(path: Path | None, workdir: Path) -> Path:
+    if path is not None and path.is_file():
+        return path
+    path = workdir / "keypoints_1280.jsonl"
+    if path.is_file():
+        return path
+    import cv2
+
+    from occpos.config import Config
+    from occpos.pose.keypoints import KeypointsWriter
+    from occpos.pose.model import PoseModel
+
+    cfg = Config()
+    model = PoseModel(imgsz=POSE_IMGSZ, conf=cfg.track.low_score, intra_op_threads=2)
+    cap = cv2.VideoCapture(str(DATA / "video" / "vtest.avi"))
+    tmp = path.with_suffix(".part")
+    t0, i = time.time(), 0
+    with KeypointsWriter(tmp) as w:
+        while True:
+            ok, img = cap.read()
+            if not ok:
+                break
+            w.write(model.frame_keypoints(img, frame=i, time_s=i / FPS, source="vtest.avi"))
+            i += 1
+            if i % 100 == 0:
+                log(f"pose: {i} frames, {time.time() - t0:.0f} s")
+    tmp.rename(path)
+    return path
+
+
+def subset(src: Path, dst: Path, frames: tuple[int, int]) -> Path:
+    with open(src) as fi, open(dst, "w") as fo:
+        for line in fi:
+            f = json.loads(line)["frame"]
+            if frames[0] <= f <= frames[1]:
+                fo.write(line)
+    return dst
+
+
+def fit_body(kp: Path, truth: dict, targets: set, workdir: Path) -> tuple[Path | None, str]:
+    tpath = workdir / "truth_fit.csv"
+    with open(tpath, "w") as fh:
+        fh.write("frame,id,x,y\n")
+        for (f, i), (x, y) in sorted(truth.items()):
+            if FIT_FRAMES[0] <= f <= FIT_FRAMES[1] and (f, i) in targets:
+                fh.write(f"{f},{i},{x:.4f},{y:.4f}\n")
+    kfit = subset(kp, workdir / "keypoints_fit.jsonl", FIT_FRAMES)
+    out = workdir / "body_pets.yaml"
+    cmd = ["occpos", "body", "fit", "--camera", str(CAMERA), "--keypoints", str(kfit), "--truth", str(tpath),
+           "-o", str(out)]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    (workdir / "body_fit.log").write_text(r.stdout + r.stderr)
+    if r.returncode != 0:
+        return None, f"default body model (occpos body fit failed, rc {r.returncode}: " \
+                     f"{(r.stderr.strip().splitlines() or [''])[-1][:160]})"
+    return out, f"fitted on frames {FIT_FRAMES[0]}-{FIT_FRAMES[1]} ({out})"
+
+
+def track(kp: Path, body: Path | None, method: str, workdir: Path, extra: list[str]) -> tuple[list[dict], dict]:
+    from occpos.track.output import read_positions
+
+    out = workdir / f"track_{method}"
+    cmd = ["occpos", "track", "--camera", str(CAMERA), "--keypoints", str(kp), "-o", str(out), "--method", method,
+           "--no-map", "-q", *extra]
+    if body is not None:
+        cmd += ["--body", str(body)]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed ({r.returncode}): {r.stderr.strip()}")
+    return read_positions(out / "positions.csv"), json.loads((out / "summary.json").read_text())
+
+
+def per_frame_rows(kp: Path, body: Path | None, method: str) -> list[dict]:
+    """Untracked: every detection with score >= track.high_score, estimated alone (default height)."""
+    from occpos.camera.model import Camera
+    from occpos.config import Config
+    from occpos.estimate.baseline import box_bottom_estimate
+    from occpos.estimate.body import BodyModel
+    from occpos.estimate.estimator import PositionEstimator
+    from occpos.pose.keypoints import iter_keypoints
+
+    cfg = Config()
+    cam = Camera.load(CAMERA)
+    est = PositionEstimator(cam, BodyModel.load(body) if body else BodyModel.default(), cfg.estimate)
+    rows = []
+    for fk in iter_keypoints(kp):
+        for j, p in enumerate(fk.people):
+            if p.score < cfg.track.high_score:
+                continue
+            e = (box_bottom_estimate(cam, p, frame=fk.frame, time=fk.time) if method == "box"
+                 else est.estimate(p, cfg.height.default, cfg.height.default_sigma, frame=fk.frame, time=fk.time))
+            if e is not None:
+                rows.append({"frame": fk.frame, "time": fk.time, "track_id": 1000 * fk.frame + j,
+                             "x": float(e.xy[0]), "y": float(e.xy[1]), "predicted": False})
+    return rows
+
+
+def drop_dont_care(rows: list[dict], truth: dict, targets: set) -> tuple[list[dict], int]:
+    """Remove estimates matched (Hungarian, gate) to an annotated person outside the tracking area."""
+    from scipy.optimize import linear_sum_assignment
+
+    people: dict[int, list[tuple[int, tuple[float, float]]]] = {}
+    for (f, i), xy in truth.items():
+        people.setdefault(f, []).append((i, xy))
+    by_frame: dict[int, list[int]] = {}
+    for k, r in enumerate(rows):
+        by_frame.setdefault(r["frame"], []).append(k)
+    drop = set()
+    for f, ks in by_frame.items():
+        ppl = people.get(f, [])
+        if not ppl:
+            continue
+        E = np.array([[rows[k]["x"], rows[k]["y"]] for k in ks])
+        G = np.array([xy for _, xy in ppl])
+        D = np.linalg.norm(E[:, None] - G[None], axis=-1)
+        ri, ci = linear_sum_assignment(np.where(D <= GATE, D, 1e9))
+        for a, b in zip(ri, ci, strict=True):
+            if D[a, b] <= GATE and (f, ppl[b][0]) not in targets:
+                drop.add(ks[a])
+    return [r for k, r in enumerate(rows) if k not in drop], len(drop)
+
+
+def evaluate(rows: list[dict], truth: dict, targets: set, hidden: dict) -> dict:
+    from occpos.evaluate.trajectory import evaluate_trajectory
+
+    kept, n_drop = drop_dont_care(rows, truth, targets)
+    truth_rows = [{"frame": f, "id": i, "x": truth[(f, i)][0], "y": truth[(f, i)][1]}
+                  for (f, i) in sorted(targets) if EVAL_FRAMES[0] <= f <= EVAL_FRAMES[1] and (f, i) in truth]
+    res = evaluate_trajectory(kept, truth_rows, gate=GATE, frames=EVAL_FRAMES)
+    m = res["matches"]
+    hid = {k for k in hidden if EVAL_FRAMES[0] <= k[0] <= EVAL_FRAMES[1] and k in truth}
+    sel = np.array([(int(f), int(g)) in hid for f, g in zip(m["frame"], m["gt"], strict=True)], bool)
+    d_h = m["d"][sel]
+    out = {k: res[k] for k in ("MODA", "MODP", "precision", "recall", "N_gt", "N_est") if k in res}
+    for k in ("mean_error", "median_error", "p90_error", "max_error", "MOTA", "IDSW", "IDF1"):
+        if k in res:
+            out[k] = res[k]
+    out.update({"dont_care_removed": n_drop, "hidden_N": len(hid), "hidden_recall": len(d_h) / max(len(hid), 1),
+                "hidden_mean_error": float(np.mean(d_h)) if len(d_h) else float("nan"),
+                "hidden_MODP": float(np.mean(1 - d_h / GATE)) if len(d_h) else float("nan")})
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--keypoints", type=Path, help="cached keypoints JSONL of the whole video (1280 px)")
+    ap.add_argument("--workdir", type=Path, default=REPO / "runs" / "pets", help="scratch folder (not committed)")
+    ap.add_argument("--json", type=Path, help="write the results here as JSON")
+    ap.add_argument("--method", default="wmean", help="method under test (wmean | lsq)")
+    ap.add_argument("--no-fit", action="store_true", help="use the shipped body model instead of fitting")
+    ap.add_argument("--track-arg", action="append", default=[], help="extra argument for occpos track")
+    args = ap.parse_args()
+    if not (DATA / "video" / "vtest.avi").is_file():
+        log(f"PETS data not found under {DATA}")
+        return 4
+    args.workdir.mkdir(parents=True, exist_ok=True)
+    kp = ensure_keypoints(args.keypoints, args.workdir)
+    truth = read_truth(DATA / "DERIVED_footpoint_world_View001.csv")
+    targets = set(read_boxes(DATA / "annotations" / "PETS2009-S2L1-cropped.xml"))
+    all_boxes = read_boxes(DATA / "annotations" / "PETS2009-S2L1.xml")
+    hidden = hidden_set(targets, all_boxes)
+    if args.no_fit:
+        body, body_note = None, "default body model (--no-fit)"
+    else:
+        body, body_note = fit_body(kp, truth, targets, args.workdir)
+    log(f"body: {body_note}")
+    keval = subset(kp, args.workdir / "keypoints_eval.jsonl", EVAL_FRAMES)
+    results: dict = {"body": body_note, "keypoints": str(kp), "gate_m": GATE, "frames": list(EVAL_FRAMES),
+                     "hidden_definition": {"occluders_px": OCCLUDERS, "person_overlap": PERSON_OVERLAP},
+                     "evaluator": "occpos.evaluate.trajectory.evaluate_trajectory", "runs": {}}
+    for method in (args.method, "box"):
+        rows, summ = track(keval, body, method, args.workdir, args.track_arg)
+        results["runs"][f"{method} tracked"] = {**evaluate(rows, truth, targets, hidden),
+                                                "tracks": len(summ["tracks"]), "fps": summ["fps"]}
+        results["runs"][f"{method} per-frame"] = evaluate(per_frame_rows(keval, body, method), truth, targets,
+                                                          hidden)
+    hdr = "| run | MODA | MODP | precision | recall | mean err (m) | hidden recall | hidden err (m) |"
+    lines = [hdr, "|" + "---|" * 8]
+    for name, r in results["runs"].items():
+        lines.append(f"| {name} | {r['MODA']:.3f} | {r['MODP']:.3f} | {r['precision']:.3f} | {r['recall']:.3f} | "
+                     f"{r.get('mean_error', float('nan')):.3f} | {r['hidden_recall']:.3f} | "
+                     f"{r['hidden_mean_error']:.3f} |")
+    table = "\n".join(lines)
+    results["table"] = table
+    print(f"body: {body_note}; hidden target-frames: {next(iter(results['runs'].values()))['hidden_N']}")
+    print(table)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2, default=float) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
