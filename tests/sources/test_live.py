@@ -47,7 +47,7 @@ class Collector:
 def test_rtsp_frames_arrive_and_survive_a_server_restart(rtsp_server, caplog):
     caplog.set_level(logging.WARNING, logger="occpos.sources")
     t_open = time.time()
-    src = open_source(rtsp_server.url, queue_size=4, **FAST)
+    src = open_source(rtsp_server.url, queue_size=64, **FAST)  # roomy: no drops even on a loaded machine
     assert isinstance(src, LiveSource) and src.live and src.frame_count is None
     assert src.size == (320, 240)
     c = Collector(src)
@@ -66,7 +66,8 @@ def test_rtsp_frames_arrive_and_survive_a_server_restart(rtsp_server, caplog):
     idx = [i for i, _, _ in c.frames]
     times = [t for _, t, _ in c.frames]
     assert idx == sorted(idx) and len(set(idx)) == len(idx)  # monotonic across the reconnection
-    assert idx[n_before] == idx[n_before - 1] + 1  # no reset, no hole (the consumer kept up)
+    assert src.stats.dropped == 0
+    assert idx[n_before] == idx[n_before - 1] + 1  # no reset, no hole
     assert all(shape == (240, 320, 3) for _, _, shape in c.frames)
     assert t_open <= times[0] and times[-1] <= time.time() and times == sorted(times)  # wall clock
     gap = times[n_before] - times[n_before - 1]
