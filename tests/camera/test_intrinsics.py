@@ -223,3 +223,27 @@ def test_missing_and_mixed_size_inputs(tmp_path, capsys):
                "-o", str(tmp_path / "x.yaml"), "-q"])
     err = capsys.readouterr().err
     assert rc == 3 and "b.png" in err and "64x40" in err and "64x48" in err
+
+
+def test_coverage_warns_when_only_centre_covered():
+    from occpos.camera.intrinsics import View, coverage, coverage_warning
+
+    rng = np.random.default_rng(0)
+    centre = [View("c", rng.uniform([250, 180], [390, 300], (54, 2)).astype(np.float32), 2.0)]
+    cov = coverage(centre, SYN_SIZE)
+    assert cov["border"] == 0.0 and cov["cells"] < 0.2
+    assert "mostly the centre" in coverage_warning(cov)
+    spread = [View("s", rng.uniform([0, 0], [640, 480], (400, 2)).astype(np.float32), 2.0)]
+    cov = coverage(spread, SYN_SIZE)
+    assert cov["cells"] > 0.9 and coverage_warning(cov) is None
+
+
+def test_video_every_nth_frame(board_video, tmp_path):
+    out = tmp_path / "every5.yaml"
+    assert main(["calibrate", "intrinsics", str(board_video), "--board", "9x6", "--square", str(SQUARE),
+                 "--every", "5", "-o", str(out), "-q"]) == 0
+    rep = json.loads((tmp_path / "every5.intrinsics.json").read_text())
+    # 120 frames, every 5th = the first frame of each distinct pose: 24 read, none a duplicate
+    assert rep["frames_read"] == 24
+    assert not any("duplicate" in v["reason"] for v in rep["views"])
+    assert all(int(v["label"].split("#")[1]) % 5 == 0 for v in rep["views"])

@@ -282,6 +282,16 @@ def coverage(views: list[View], size: tuple[int, int], grid: tuple[int, int] = C
     return {"cells": float(hit.mean()), "border": float(hit[ring].mean()), "grid": [gc, gr], "hull": hull}
 
 
+def coverage_warning(cov: dict, min_cells: float = 0.5, min_border: float = 0.3) -> str | None:
+    """A warning when the corners cover less than ``min_cells`` of the image cells or ``min_border`` of the
+    outer ring of cells (thresholds chosen here: distortion is only constrained where corners were seen)."""
+    if cov["cells"] >= min_cells and cov["border"] >= min_border:
+        return None
+    return (f"board corners cover only {cov['cells']:.0%} of the image cells and {cov['border']:.0%} of the border "
+            "cells (mostly the centre): distortion near the image edges is extrapolated; add views with the board "
+            "near the edges and corners")
+
+
 _STD_NAMES = ["fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"]
 _DIST_NAMES = ["k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"]
 
@@ -330,10 +340,9 @@ def calibrate_intrinsics(inputs: list[str | Path], board: Board, opts: CalibOpti
         std_named["fx"] = std_named["fy"] * K[0, 0] / K[1, 1]  # fx = a * fy with a fixed: same relative std
     cov = coverage(views, size)
     warnings: list[str] = []
-    if cov["cells"] < 0.5 or cov["border"] < 0.3:
-        warnings.append(f"board corners cover only {cov['cells']:.0%} of the image cells and {cov['border']:.0%} "
-                        "of the border cells: distortion near the image edges is extrapolated; add views with the "
-                        "board near the edges and corners")
+    cw = coverage_warning(cov)
+    if cw:
+        warnings.append(cw)
     if len(views) < 8:
         warnings.append(f"only {len(views)} views used; 10-20 varied views give more reliable intrinsics")
     if dropped:
