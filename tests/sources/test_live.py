@@ -122,6 +122,20 @@ def test_rtsp_max_downtime_ends_with_a_source_error(rtsp_server):
     assert c.error.exit_code == 4
 
 
+def test_close_while_reconnecting_is_prompt(rtsp_server):
+    src = open_source(rtsp_server.url, **dict(FAST, reconnect_min=2.0, reconnect_max=5.0))
+    c = Collector(src)
+    c.wait_for(lambda: len(c.frames) >= 3, 10, "frames")
+    rtsp_server.stop()
+    c.wait_for(lambda: not src.stats.connected, 10, "the loss to be noticed")
+    time.sleep(0.3)  # now inside the backoff wait
+    t0 = time.monotonic()
+    src.close()
+    c.thread.join(3)
+    assert time.monotonic() - t0 < 1.0
+    assert not src._thread.is_alive() and not c.thread.is_alive() and c.error is None
+
+
 def test_rtsp_without_reconnect_ends_cleanly(rtsp_server):
     src = open_source(rtsp_server.url, reconnect=False, **FAST)
     c = Collector(src)
