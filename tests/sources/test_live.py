@@ -97,6 +97,16 @@ def test_rtsp_stalled_server_is_detected_and_recovered(rtsp_server):
     assert idx == sorted(idx) and len(set(idx)) == len(idx)
 
 
+def test_rtsp_serves_a_video_file(tmp_path, rtsp_video_server):
+    """The helper other tests use to stream a real video (e.g. PETS) over RTSP: played once per client."""
+    server = rtsp_video_server(write_mjpeg_avi(tmp_path / "clip.avi", 20, fps=20.0, size=(96, 64)))
+    with open_source(server.url, reconnect=False, live=False, **FAST) as src:
+        assert not src.live and src.size == (96, 64)
+        frames = list(src)
+    assert 15 <= len(frames) <= 20  # the very first frames may precede the first keyframe the client sees
+    assert [f.index for f in frames] == list(range(len(frames)))
+
+
 def test_rtsp_drops_oldest_for_a_slow_consumer(rtsp_server):
     src = open_source(rtsp_server.url, queue_size=2, **FAST)
     c = Collector(src, delay=0.25)  # 4 fps consumer, 15 fps stream
