@@ -11,8 +11,9 @@ equations that are LINEAR in the unknowns ``q = (x, y, dz)``::
 
 so ``A q = b`` with 2N rows. Each row is an algebraic error equal to (pixel error) x depth / f, so rows are
 re-weighted by ``f / depth_i`` (depth from the previous solution) to approximate pixel residuals, then refined
-by Gauss-Newton on the true pixel reprojection error (with distortion). Covariance: ``pixel_sigma^2 (J^T W J)^-1``
-with J the (2N, 3) pixel Jacobian and W the keypoint weights.
+by Gauss-Newton on the true pixel reprojection error (with distortion; analytic Jacobian from
+``cv2.projectPoints``). Covariance: ``pixel_sigma^2 (J^T W J)^-1`` with J the (2N, 3) pixel Jacobian and W the
+keypoint weights.
 
 Shape contracts (no Camera object needed for the core :func:`solve_elevation_normalized`)::
 
@@ -29,7 +30,6 @@ from occpos.camera.model import Camera
 from occpos.errors import CalibrationError, InputError
 
 _GN_ITERS = 10          # Gauss-Newton iterations (converges in 2-3 from the linear start; chosen here)
-_FD_STEP = 1e-4         # m, central-difference step for the pixel Jacobian (chosen here)
 _MIN_HEIGHT_SPAN = 0.05  # m: keypoint heights must span this much, else x, y and dz are not separable
 
 
@@ -129,36 +129,37 @@ def solve_elevation(camera: Camera, uv, heights, weights=None, pixel_sigma: floa
     R, t = camera.R, camera.tvec
     q = solve_elevation_normalized(ab, H, R, t, W)
     sw = np.repeat(np.sqrt(W), 2)
+    rvec, K, dist = camera.rvec.reshape(3, 1), camera.K, camera.dist
 
-    def project(qq: np.ndarray) -> np.ndarray:
+    def project(qq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """q -> (N, 2) pixels and the (2N, 3) Jacobian d(u, v)/d(x, y, dz) (rows u0, v0, u1, ...)."""
+        import cv2
+
         P = np.c_[np.full(len(H), qq[0]), np.full(len(H), qq[1]), qq[2] + H]
-        return camera.project(P)
+        uvp, jac = cv2.projectPoints(P.reshape(-1, 1, 3), rvec, t.reshape(3, 1), K, dist)
+        # X_cam = R P + t, and dP/dq = I for every keypoint: d(uv)/dq = d(uv)/dt @ R (jac columns 3:6 = tvec)
+        return uvp.reshape(-1, 2), jac[:, 3:6] @ R
 
-    def jacobian(qq: np.ndarray) -> np.ndarray:
-        J = np.empty((2 * len(H), 3))
-        for k in range(3):  # 3 parameters: central differences, each one vectorised over keypoints
-            e = np.zeros(3)
-            e[k] = _FD_STEP
-            J[:, k] = ((project(qq + e) - project(qq - e)) / (2 * _FD_STEP)).ravel()
-        return J
-
+    uvp, J = project(q)
     if refine:
         for _ in range(_GN_ITERS):
-            r = (U - project(q)).ravel()
-            J = jacobian(q)
+            r = (U - uvp).ravel()
             if not (np.all(np.isfinite(r)) and np.all(np.isfinite(J))):
                 break
             step, *_ = np.linalg.lstsq(J * sw[:, None], r * sw, rcond=None)
             q = q + step
+            uvp, J = project(q)
             if np.linalg.norm(step) < 1e-7:
                 break
-    J = jacobian(q)
+    in_front = (np.c_[np.full(len(H), q[0]), np.full(len(H), q[1]), q[2] + H] @ R[2] + t[2]) > 0
+    if not in_front.all():
+        raise CalibrationError("solve_elevation: the solution puts keypoints behind the camera")
     JtWJ = (J * (sw ** 2)[:, None]).T @ J
     if not np.all(np.isfinite(JtWJ)) or np.linalg.cond(JtWJ) > 1e12:
         raise CalibrationError("solve_elevation: singular geometry (keypoints do not constrain x, y and dz)")
     cov = pixel_sigma ** 2 * np.linalg.inv(JtWJ)
     res = np.full(n, np.nan)
-    res[use] = np.linalg.norm(U - project(q), axis=1)
+    res[use] = np.linalg.norm(U - uvp, axis=1)
     rms = float(np.sqrt(np.mean(res[use] ** 2)))
     return ElevationResult(xy=q[:2].copy(), dz=float(q[2]), cov=cov, residuals_px=res, n_used=int(use.sum()),
                            rms_px=rms)
