@@ -3,6 +3,7 @@ file made by mosquitto_passwd."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import socket
 import subprocess
@@ -10,16 +11,10 @@ import time
 from pathlib import Path
 
 import pytest
+from fuse_helpers import PASSWORD, USER, free_port
 
 MOSQUITTO = shutil.which("mosquitto") or "/usr/sbin/mosquitto"
 MOSQUITTO_PASSWD = shutil.which("mosquitto_passwd") or "/usr/bin/mosquitto_passwd"
-USER, PASSWORD = "occpos", "s3cret-pass"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Broker:
@@ -32,6 +27,8 @@ class Broker:
         self.proc: subprocess.Popen | None = None
         lines = [f"listener {self.port} 127.0.0.1", "persistence false", "log_type error", "log_type warning",
                  f"log_dest file {folder / 'mosquitto.log'}"]
+        if os.geteuid() == 0:
+            lines.append("user root")  # as root, mosquitto drops to user 'mosquitto', who cannot read tmp files
         if auth:
             pw = folder / "passwd"
             subprocess.run([MOSQUITTO_PASSWD, "-b", "-c", str(pw), USER, PASSWORD], check=True,
@@ -57,7 +54,9 @@ class Broker:
                     return
             except OSError:
                 if self.proc.poll() is not None:
-                    raise RuntimeError(f"mosquitto exited: {(self.folder / 'mosquitto.log').read_text()}") from None
+                    log = self.folder / "mosquitto.log"
+                    text = log.read_text() if log.exists() else f"exit code {self.proc.returncode}"
+                    raise RuntimeError(f"mosquitto exited: {text}") from None
                 time.sleep(0.05)
         raise RuntimeError("mosquitto did not open its port within 10 s")
 

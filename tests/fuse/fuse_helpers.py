@@ -2,11 +2,22 @@
 
 from __future__ import annotations
 
+import socket
+
 import cv2
 import numpy as np
 
 from occpos.camera.model import Camera
 from occpos.estimate.records import PersonEstimate
+
+USER, PASSWORD = "occpos", "s3cret-pass"  # credentials of the test broker with a password file
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
 
 K_HD = np.array([[1400.0, 0, 959.5], [0, 1400.0, 539.5], [0, 0, 1.0]])  # 1920x1080, ~69 deg HFOV (assumed)
 

@@ -200,7 +200,8 @@ class EstimatePublisher:
 
     def close(self) -> None:
         try:
-            self.flush(timeout=2.0)
+            if self.connected:
+                self.flush(timeout=2.0)
             self._client.disconnect()
         finally:
             self._client.loop_stop()

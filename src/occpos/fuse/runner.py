@@ -26,7 +26,7 @@ import numpy as np
 from occpos.camera.model import Camera
 from occpos.errors import InputError, SourceError
 from occpos.fuse.engine import FusedFrame, FusionEngine
-from occpos.fuse.messages import CameraMessage, MessageError, decode_estimates, encode_tracks
+from occpos.fuse.messages import CameraMessage, MessageError, decode_estimates, encode_estimates, encode_tracks
 
 log = logging.getLogger("occpos.fuse")
 
@@ -124,6 +124,13 @@ def track_dir_messages(folder: Path) -> tuple[str, Camera | None, Iterator[Camer
     return cam_name, camera, gen()
 
 
+def _as_transmitted(msgs: Iterator[CameraMessage]) -> Iterator[CameraMessage]:
+    """Each message through its JSON encoding (the precision it has on the wire: 0.01 mm, 0.01 px), so that
+    ``occpos fuse`` and ``occpos aggregate`` compute on identical numbers."""
+    for m in msgs:
+        yield decode_estimates(encode_estimates(m.camera, m.frame, m.time, m.estimates), max_bytes=1 << 62)
+
+
 def run_fuse(cameras: list[Camera], keypoints: list[Path], track_dirs: list[Path], outdir: Path, cfg: Any,
              body: Any = None, fps: float | None = None, progress: bool = True) -> dict:
     """Offline fusion of per-camera keypoints files (with their cameras) and/or track folders."""
@@ -145,7 +152,7 @@ def run_fuse(cameras: list[Camera], keypoints: list[Path], track_dirs: list[Path
         if not cam.has_pose:
             raise InputError(f"camera {cam.name}: no extrinsics (rvec/tvec); run 'occpos calibrate extrinsics'")
         cams[cam.name] = cam
-        streams.append(camera_messages(cam, kp, body, cfg))
+        streams.append(_as_transmitted(camera_messages(cam, kp, body, cfg)))
     for d in track_dirs:
         name, cam, gen = track_dir_messages(d)
         if name in cams:

@@ -179,7 +179,8 @@ class TimeSync:
         while True:
             lo, hi = self.t_global - self.eps, self.t_global + self.eps
             taken: list[CameraMessage] = []
-            for cam, q in self.queues.items():
+            for cam in sorted(self.queues):  # sorted: the same macro-message whatever the arrival order
+                q = self.queues[cam]
                 # rows 12-13: obsolete messages are deleted (the queue is ordered: they are at its head)
                 k = bisect.bisect_left(q, (lo, -1))
                 while k < len(q) and q[k][0] < lo:
