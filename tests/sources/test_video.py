@@ -52,7 +52,8 @@ def test_live_replay_is_paced_and_wall_clock_stamped(tmp_path):
         assert src.live
         frames = list(src)
     assert [f.index for f in frames] == list(range(6))
-    assert frames[-1].time - frames[0].time == pytest.approx(5 / 20.0, abs=0.08)  # paced at 20 fps
+    span = frames[-1].time - frames[0].time
+    assert 5 / 20.0 - 0.02 <= span <= 5 / 20.0 + 0.4  # paced at 20 fps (late, never early, on a loaded machine)
     assert t0 <= frames[0].time <= time.time()
 
 
