@@ -224,3 +224,22 @@ def test_cli_pose_interrupt_leaves_complete_file(tmp_path):
     frames = read_keypoints(out)  # every line parses
     assert 3 <= len(frames) < 795
     assert out.read_text().endswith("\n")
+
+
+def test_cli_pose_on_rtsp_stream(tmp_path):
+    """`occpos pose` on a real RTSP server (GStreamer, loopback) streaming the PETS video."""
+    from occpos.pose.keypoints import read_keypoints
+    from sources.rtsp_server import RtspServer, rtsp_unavailable
+
+    video = shared_path("pets2009-s2l1", "video", "vtest.avi")
+    reason = rtsp_unavailable()
+    if reason:
+        pytest.skip(f"GStreamer RTSP server unavailable: {reason}")
+    out = tmp_path / "kp.jsonl"
+    with RtspServer(video=video, log_path=tmp_path / "rtsp.log") as server:
+        r = _occpos("pose", server.url, "-o", str(out), "--max-frames", "5", "--imgsz", "640x480")
+    assert r.returncode == 0, r.stderr
+    frames = read_keypoints(out)
+    assert len(frames) == 5 and (frames[0].width, frames[0].height) == (768, 576)
+    idx = [f.frame for f in frames]
+    assert idx == sorted(idx) and frames[-1].time > 1e9  # live: wall-clock capture times

@@ -1,0 +1,178 @@
+"""Speed and detection recall of the pose stage on the PETS 2009 S2.L1 video (View_001, 768x576).
+
+For each input size, without and with the automatic ROI of the PETS tracking area, on every ``--step``-th frame:
+
+- ms per frame of video decode (mean over all decoded frames), preprocess (letterbox), inference
+  (onnxruntime), postprocess (decode + NMS + mapping back), and the total -> frames/s;
+- detection recall: people of ``annotations/PETS2009-S2L1-cropped.xml`` (the tracking area) matched one-to-one
+  (Hungarian) to predicted boxes at IoU >= 0.5, over the same frames. The annotations include people hidden behind
+  the lamp post and sign, so 100 % is out of reach for any detector.
+
+The ROI: the floor area spanned by the annotated tracking-area people (their derived foot points, padded by
+0.5 m) through ``calib/pets2009_view001.yaml``, with ``auto_roi`` (people up to 2.2 m tall, 16 px margin).
+
+    python scripts/bench_pose.py                      # all frames / 8, sizes 640x480 960x736 1280x960
+    python scripts/bench_pose.py --step 1 --sizes 1280x960 --threads 2
+
+The machine is shared: the load average before and after is printed with the table; timings are wall-clock.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "src"))
+DATA = Path(os.environ.get("OCCPOS_SHARED_DATA", REPO.parent / "shared" / "data")) / "pets2009-s2l1"
+
+
+def load_annotations(path: Path) -> dict[int, np.ndarray]:
+    """frame -> (n, 4) xyxy boxes (pixels)."""
+    out: dict[int, list] = {}
+    for fr in ET.parse(path).getroot().iter("frame"):
+        rows = []
+        for o in fr.iter("object"):
+            b = o.find("box")
+            h, w, xc, yc = (float(b.get(k)) for k in ("h", "w", "xc", "yc"))
+            rows.append((xc - w / 2, yc - h / 2, xc + w / 2, yc + h / 2))
+        out[int(fr.get("number"))] = rows
+    return {k: np.array(v, dtype=float).reshape(-1, 4) for k, v in out.items()}
+
+
+def tracking_area(cropped: Path, foot_csv: Path, pad: float = 0.5) -> tuple[float, float, float, float]:
+    """Floor rectangle (m) covering the foot points of the people in the cropped (tracking-area) annotations."""
+    keys = set()
+    for fr in ET.parse(cropped).getroot().iter("frame"):
+        for o in fr.iter("object"):
+            keys.add((int(fr.get("number")), int(o.get("id"))))
+    d = np.genfromtxt(foot_csv, delimiter=",", names=True)
+    inside = np.array([(int(f), int(i)) in keys for f, i in zip(d["frame"], d["id"], strict=True)])
+    x, y = d["X_mm"][inside] / 1000, d["Y_mm"][inside] / 1000
+    return x.min() - pad, y.min() - pad, x.max() + pad, y.max() + pad
+
+
+def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    lt = np.maximum(a[:, None, :2], b[None, :, :2])
+    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
+    inter = np.prod(np.clip(rb - lt, 0, None), axis=2)
+    area_a = np.prod(a[:, 2:] - a[:, :2], axis=1)
+    area_b = np.prod(b[:, 2:] - b[:, :2], axis=1)
+    return inter / (area_a[:, None] + area_b[None, :] - inter + 1e-12)
+
+
+def matched(gt: np.ndarray, pred: np.ndarray, thr: float = 0.5) -> int:
+    from scipy.optimize import linear_sum_assignment
+
+    if len(gt) == 0 or len(pred) == 0:
+        return 0
+    iou = iou_matrix(gt, pred)
+    r, c = linear_sum_assignment(-iou)
+    return int(np.sum(iou[r, c] >= thr))
+
+
+def read_frames(video: Path, step: int, limit: int | None) -> tuple[dict[int, np.ndarray], float]:
+    """Frames with index % step == 0, and the mean decode time per frame (s) over all frames read."""
+    cap = cv2.VideoCapture(str(video))
+    frames, i, t_dec = {}, 0, 0.0
+    while True:
+        t0 = time.perf_counter()
+        ok, img = cap.read()
+        t_dec += time.perf_counter() - t0
+        if not ok:
+            break
+        if i % step == 0:
+            frames[i] = img
+            if limit and len(frames) >= limit:
+                i += 1
+                break
+        i += 1
+    cap.release()
+    return frames, t_dec / max(i, 1)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description="pose speed + recall on PETS")
+    ap.add_argument("--sizes", default="640x480,960x736,1280x960", help="comma-separated WxH input sizes (px)")
+    ap.add_argument("--step", type=int, default=8, help="use every step-th frame (1 = all 795)")
+    ap.add_argument("--limit", type=int, default=None, help="at most this many frames")
+    ap.add_argument("--threads", type=int, default=2, help="onnxruntime intra-op threads")
+    ap.add_argument("--roi", choices=("both", "off", "on"), default="both", help="with/without the auto ROI")
+    ap.add_argument("--conf", type=float, default=0.25, help="person score threshold")
+    ap.add_argument("--json", type=Path, default=None, help="also write the rows as JSON here")
+    args = ap.parse_args()
+
+    from occpos.camera.model import Camera
+    from occpos.pose.model import PoseModel, parse_imgsz
+    from occpos.pose.roi import auto_roi
+
+    video = DATA / "video" / "vtest.avi"
+    gt = load_annotations(DATA / "annotations" / "PETS2009-S2L1-cropped.xml")
+    area = tracking_area(DATA / "annotations" / "PETS2009-S2L1-cropped.xml",
+                         DATA / "DERIVED_footpoint_world_View001.csv")
+    cam = Camera.load(REPO / "calib" / "pets2009_view001.yaml")
+    roi = auto_roi(cam, area)
+    frames, t_decode = read_frames(video, args.step, args.limit)
+    n_gt = sum(len(gt.get(i, ())) for i in frames)
+    load0 = os.getloadavg()
+    print(f"PETS S2.L1 View_001 768x576, {len(frames)} frames (every {args.step}th), {n_gt} annotated people "
+          f"(tracking area); auto ROI {roi} px = {100 * (roi[2] - roi[0]) * (roi[3] - roi[1]) / (768 * 576):.0f} % "
+          f"of the frame, from floor area {tuple(round(v, 2) for v in area)} m; {os.cpu_count()} CPUs, "
+          f"{args.threads} onnxruntime threads; load average {load0[0]:.2f}", flush=True)
+    hdr = (f"{'input':>9} {'roi':>4} {'net in':>9} {'decode':>7} {'pre':>6} {'infer':>7} {'post':>6} {'total':>7} "
+           f"{'fps':>6} {'recall':>7} {'det/fr':>6}")
+    print(hdr + "\n" + "-" * len(hdr), flush=True)
+    rows = []
+    for size in [parse_imgsz(s) for s in args.sizes.split(",")]:
+        model = PoseModel(imgsz=size, conf=args.conf, intra_op_threads=args.threads)
+        for use_roi in {"both": (False, True), "off": (False,), "on": (True,)}[args.roi]:
+            region = roi if use_roi else None
+            first = next(iter(frames.values()))
+            model(first, region)  # warm-up (session allocations)
+            net_in = None
+            t = np.zeros(3)
+            hit = dets = 0
+            for i, img in frames.items():
+                people = model(img, region)
+                lt = model.last_timing
+                t += (lt["preprocess"], lt["inference"], lt["postprocess"])
+                boxes = np.array([p.bbox for p in people]).reshape(-1, 4)
+                hit += matched(gt.get(i, np.zeros((0, 4))), boxes)
+                dets += len(people)
+            if net_in is None:
+                from occpos.pose.letterbox import plan_letterbox
+
+                h, w = first.shape[:2]
+                if region:
+                    lb = plan_letterbox((region[2] - region[0], region[3] - region[1]), model.imgsz,
+                                        model.stride, scale=model.full_frame_scale((w, h)))
+                else:
+                    lb = plan_letterbox((w, h), model.imgsz, model.stride, auto=model.rect)
+                net_in = lb.input_size
+            ms = 1000 * t / len(frames)
+            total = 1000 * t_decode + ms.sum()
+            row = {"input": f"{size[0]}x{size[1]}", "roi": bool(region), "net_input": f"{net_in[0]}x{net_in[1]}",
+                   "decode_ms": 1000 * t_decode, "pre_ms": ms[0], "infer_ms": ms[1], "post_ms": ms[2],
+                   "total_ms": total, "fps": 1000 / total, "recall": hit / max(n_gt, 1),
+                   "detections_per_frame": dets / len(frames), "frames": len(frames), "threads": args.threads}
+            rows.append(row)
+            print(f"{row['input']:>9} {'yes' if region else 'no':>4} {row['net_input']:>9} {row['decode_ms']:7.1f} "
+                  f"{ms[0]:6.1f} {ms[1]:7.1f} {ms[2]:6.1f} {total:7.1f} {row['fps']:6.1f} "
+                  f"{100 * row['recall']:6.1f}% {row['detections_per_frame']:6.2f}", flush=True)
+    load1 = os.getloadavg()
+    print(f"(ms per frame; load average at the end {load1[0]:.2f}; other jobs share these CPUs)")
+    if args.json:
+        args.json.write_text(json.dumps({"roi": roi, "floor_area": area, "load_avg": [load0[0], load1[0]],
+                                         "rows": rows}, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
