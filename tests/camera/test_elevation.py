@@ -90,3 +90,17 @@ def test_degenerate_inputs(thesis_camera):
         solve_elevation(thesis_camera, uv[[0, 5]], h[[0, 5]])
     with pytest.raises(InputError, match="expected uv"):
         solve_elevation(thesis_camera, uv, h[:3])
+
+
+def test_offsets_model_keypoints_off_the_vertical(thesis_camera):
+    """Keypoints off the feet's vertical (e.g. shoulders, a leaning body): known offsets remove the bias."""
+    h = RATIOS * HEIGHT
+    off = np.random.default_rng(3).uniform(-0.25, 0.25, (13, 2))
+    P = np.c_[TRUE[0] + off[:, 0], TRUE[1] + off[:, 1], TRUE[2] + h]
+    uv = thesis_camera.project(P)
+    with_off = solve_elevation(thesis_camera, uv, h, offsets=off)
+    assert np.allclose(np.r_[with_off.xy, with_off.dz], TRUE, atol=1e-6)
+    without = solve_elevation(thesis_camera, uv, h)
+    assert np.linalg.norm(np.r_[without.xy, without.dz] - TRUE) > 0.02  # ignoring them biases the answer
+    with pytest.raises(InputError, match="offsets"):
+        solve_elevation(thesis_camera, uv, h, offsets=off[:3])

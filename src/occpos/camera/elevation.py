@@ -51,37 +51,41 @@ class ElevationResult:
         return np.sqrt(np.clip(np.diag(self.cov), 0, None))
 
 
-def _linear_system(ab: np.ndarray, heights: np.ndarray, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray,
-                                                                                                 np.ndarray]:
-    """(N, 2), (N,), (3, 3), (3,) -> A (2N, 3), b (2N,): rows for u (even) and v (odd) of each keypoint."""
+def _linear_system(ab: np.ndarray, heights: np.ndarray, R: np.ndarray, t: np.ndarray,
+                   offsets: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 2), (N,), (3, 3), (3,), offsets (N, 2) | None -> A (2N, 3), b (2N,): rows u (even), v (odd)."""
     a, bb = ab[:, 0:1], ab[:, 1:2]
     g_u = R[0][None, :] - a * R[2][None, :]          # (N, 3): coefficient of P_i in the u equation
     g_v = R[1][None, :] - bb * R[2][None, :]
     c_u = t[0] - a[:, 0] * t[2]                      # (N,)
     c_v = t[1] - bb[:, 0] * t[2]
-    # g . P_i = g_x x + g_y y + g_z dz + g_z h_i
+    # g . P_i = g_x (x + ox_i) + g_y (y + oy_i) + g_z (dz + h_i)
+    off = np.zeros((len(ab), 2)) if offsets is None else offsets
+    known = np.c_[off, heights]                      # (N, 3) known part of P_i
     A = np.empty((2 * len(ab), 3))
     A[0::2], A[1::2] = g_u, g_v
     b = np.empty(2 * len(ab))
-    b[0::2] = -(c_u + g_u[:, 2] * heights)
-    b[1::2] = -(c_v + g_v[:, 2] * heights)
+    b[0::2] = -(c_u + np.sum(g_u * known, axis=1))
+    b[1::2] = -(c_v + np.sum(g_v * known, axis=1))
     return A, b
 
 
 def solve_elevation_normalized(ab: np.ndarray, heights: np.ndarray, R: np.ndarray, t: np.ndarray,
-                               weights: np.ndarray | None = None, iters: int = 3) -> np.ndarray:
+                               weights: np.ndarray | None = None, iters: int = 3,
+                               offsets: np.ndarray | None = None) -> np.ndarray:
     """Camera-free core: (N, 2) normalised coords, (N,) heights -> q = (x, y, dz) (3,) by iteratively
-    depth-reweighted linear least squares (weights (N,) relative inverse variances)."""
+    depth-reweighted linear least squares (weights (N,) relative inverse variances, offsets (N, 2) m)."""
     ab = np.asarray(ab, float)
     h = np.asarray(heights, float)
     w = np.ones(len(ab)) if weights is None else np.asarray(weights, float)
-    A, b = _linear_system(ab, h, R, t)
+    off = np.zeros((len(ab), 2)) if offsets is None else np.asarray(offsets, float)
+    A, b = _linear_system(ab, h, R, t, off)
     depth = np.ones(len(ab))
     q = np.zeros(3)
     for _ in range(max(1, iters)):
         s = np.repeat(np.sqrt(w) / depth, 2)         # algebraic error ~ pixel error x depth / f
         q, *_ = np.linalg.lstsq(A * s[:, None], b * s, rcond=None)
-        P = np.c_[np.full(len(h), q[0]), np.full(len(h), q[1]), q[2] + h]
+        P = np.c_[q[0] + off[:, 0], q[1] + off[:, 1], q[2] + h]
         d = P @ R[2] + t[2]
         if np.any(d <= 0):
             break
@@ -90,7 +94,7 @@ def solve_elevation_normalized(ab: np.ndarray, heights: np.ndarray, R: np.ndarra
 
 
 def solve_elevation(camera: Camera, uv, heights, weights=None, pixel_sigma: float = 1.0,
-                    refine: bool = True) -> ElevationResult:
+                    refine: bool = True, offsets=None) -> ElevationResult:
     """Floor position (x, y) and feet elevation dz of one upright person from N keypoints.
 
     Args:
@@ -101,6 +105,8 @@ def solve_elevation(camera: Camera, uv, heights, weights=None, pixel_sigma: floa
             0 ignores a keypoint. None = all 1.
         pixel_sigma: pixel noise of a weight-1 keypoint (px), propagated into ``cov``.
         refine: Gauss-Newton on the pixel reprojection error after the linear solution.
+        offsets: (N, 2) known world xy offset (m) of each keypoint from the feet position (e.g. a body-model
+            floor bias, thesis eq. 4.7): keypoint i is at (x + ox_i, y + oy_i, dz + h_i). None = all zero.
 
     Returns:
         :class:`ElevationResult` with xy (2,), dz, cov (3, 3) over (x, y, dz), residuals_px (N,).
@@ -124,10 +130,13 @@ def solve_elevation(camera: Camera, uv, heights, weights=None, pixel_sigma: floa
     if np.ptp(h[use]) < _MIN_HEIGHT_SPAN:
         raise CalibrationError(f"solve_elevation: keypoint heights span {np.ptp(h[use]):.3f} m; need >= "
                                f"{_MIN_HEIGHT_SPAN} m to separate position and elevation")
-    U, H, W = uv[use], h[use], w[use]
+    off_all = np.zeros((n, 2)) if offsets is None else np.asarray(offsets, float)
+    if off_all.shape != (n, 2):
+        raise InputError(f"solve_elevation: offsets must be (N, 2) = ({n}, 2), got {off_all.shape}")
+    U, H, W, OFF = uv[use], h[use], w[use], off_all[use]
     ab = camera.undistort(U)
     R, t = camera.R, camera.tvec
-    q = solve_elevation_normalized(ab, H, R, t, W)
+    q = solve_elevation_normalized(ab, H, R, t, W, offsets=OFF)
     sw = np.repeat(np.sqrt(W), 2)
     rvec, K, dist = camera.rvec.reshape(3, 1), camera.K, camera.dist
 
@@ -135,7 +144,7 @@ def solve_elevation(camera: Camera, uv, heights, weights=None, pixel_sigma: floa
         """q -> (N, 2) pixels and the (2N, 3) Jacobian d(u, v)/d(x, y, dz) (rows u0, v0, u1, ...)."""
         import cv2
 
-        P = np.c_[np.full(len(H), qq[0]), np.full(len(H), qq[1]), qq[2] + H]
+        P = np.c_[qq[0] + OFF[:, 0], qq[1] + OFF[:, 1], qq[2] + H]
         uvp, jac = cv2.projectPoints(P.reshape(-1, 1, 3), rvec, t.reshape(3, 1), K, dist)
         # X_cam = R P + t, and dP/dq = I for every keypoint: d(uv)/dq = d(uv)/dt @ R (jac columns 3:6 = tvec)
         return uvp.reshape(-1, 2), jac[:, 3:6] @ R
@@ -151,7 +160,7 @@ def solve_elevation(camera: Camera, uv, heights, weights=None, pixel_sigma: floa
             uvp, J = project(q)
             if np.linalg.norm(step) < 1e-7:
                 break
-    in_front = (np.c_[np.full(len(H), q[0]), np.full(len(H), q[1]), q[2] + H] @ R[2] + t[2]) > 0
+    in_front = (np.c_[q[0] + OFF[:, 0], q[1] + OFF[:, 1], q[2] + H] @ R[2] + t[2]) > 0
     if not in_front.all():
         raise CalibrationError("solve_elevation: the solution puts keypoints behind the camera")
     JtWJ = (J * (sw ** 2)[:, None]).T @ J
