@@ -47,6 +47,11 @@ def test_bad_specs(spec, pattern):
         open_source(spec)
 
 
+def test_bad_rtsp_transport(tmp_path):
+    with pytest.raises(SourceError, match="rtsp_transport: expected one of"):
+        open_source(write_mjpeg_avi(tmp_path / "a.avi", 1), rtsp_transport="quic")
+
+
 def test_is_url():
     assert is_url("rtsp://h/p") and is_url("HTTP://h") and is_url("file:///x")
     assert not is_url("C:/videos/a.avi") and not is_url("frames/*.png") and not is_url("0")

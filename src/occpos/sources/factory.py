@@ -26,6 +26,10 @@ from occpos.sources.images import IMAGE_EXTENSIONS, ImageFolderSource, is_glob
 from occpos.sources.live import URL_SCHEMES, LiveSource, diagnose_url, is_url, open_stream_capture, redact
 from occpos.sources.video import VideoFileSource, _prop_count
 
+# FFmpeg's RTSP demuxer 'rtsp_transport' values (FFmpeg documentation, "rtsp" protocol options); '' = FFmpeg's
+# default (UDP first, then TCP).
+RTSP_TRANSPORTS = ("tcp", "udp", "udp_multicast", "http", "https", "")
+
 
 def open_source(spec: str | int | Path, *, queue_size: int = 8, live: bool | None = None, reconnect: bool = True,
                 fps: float | None = None, max_downtime: float | None = None, reconnect_min: float = 0.5,
@@ -51,6 +55,9 @@ def open_source(spec: str | int | Path, *, queue_size: int = 8, live: bool | Non
                    reconnect_min=reconnect_min, reconnect_max=reconnect_max, open_timeout=open_timeout,
                    read_timeout=read_timeout, rtsp_transport=rtsp_transport, name=name,
                    drop_oldest=live is not False)
+    if rtsp_transport not in RTSP_TRANSPORTS:
+        raise SourceError(f"rtsp_transport: expected one of {', '.join(map(repr, RTSP_TRANSPORTS))}, "
+                          f"got {rtsp_transport!r}")
     if isinstance(spec, bool):
         raise SourceError(f"source: expected a file, folder, glob, webcam index or URL, got {spec!r}")
     if isinstance(spec, int):
