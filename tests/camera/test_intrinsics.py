@@ -241,9 +241,11 @@ def test_coverage_warns_when_only_centre_covered():
 def test_video_every_nth_frame(board_video, tmp_path):
     out = tmp_path / "every5.yaml"
     assert main(["calibrate", "intrinsics", str(board_video), "--board", "9x6", "--square", str(SQUARE),
-                 "--every", "5", "-o", str(out), "-q"]) == 0
+                 "--every", "5", "-o", str(out), "--debug", str(tmp_path / "dbg"), "-q"]) == 0
     rep = json.loads((tmp_path / "every5.intrinsics.json").read_text())
     # 120 frames, every 5th = the first frame of each distinct pose: 24 read, none a duplicate
     assert rep["frames_read"] == 24
     assert not any("duplicate" in v["reason"] for v in rep["views"])
     assert all(int(v["label"].split("#")[1]) % 5 == 0 for v in rep["views"])
+    # one debug image per detected view (used, dropped or skipped as blurred) plus coverage.png
+    assert len(list((tmp_path / "dbg").glob("board_f*.jpg"))) == len(rep["views"])

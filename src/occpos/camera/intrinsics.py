@@ -426,6 +426,21 @@ def write_json(path: Path, data: Any) -> None:
     tmp.replace(path)
 
 
+def _debug_name(label: str, used: set[str]) -> str:
+    """'left01.jpg' -> 'left01', 'board.avi#35' -> 'board_f000035'; unique within ``used``."""
+    if "#" in label:
+        name, idx = label.rsplit("#", 1)
+        base = f"{Path(name).stem}_f{int(idx):06d}"
+    else:
+        base = Path(label).stem
+    base = re.sub(r"[^A-Za-z0-9._-]", "_", base)
+    out, k = base, 1
+    while out in used:
+        out, k = f"{base}_{k}", k + 1
+    used.add(out)
+    return out
+
+
 def write_debug_images(result: IntrinsicsResult, board: Board, outdir: Path) -> int:
     """Detected corners (OpenCV colours), reprojections (red circles) and the view error on each kept frame.
 
@@ -438,6 +453,7 @@ def write_debug_images(result: IntrinsicsResult, board: Board, outdir: Path) -> 
     outdir.mkdir(parents=True, exist_ok=True)
     cam = result.camera
     n = 0
+    used_names: set[str] = set()
     obj = board.object_points().astype(np.float64)
     for v in result.views:
         if v.jpeg is None:
@@ -454,8 +470,7 @@ def write_debug_images(result: IntrinsicsResult, board: Board, outdir: Path) -> 
         text = f"{v.status} {err} {v.reason}"[:90]
         cv2.putText(img, text, (10, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 3, cv2.LINE_AA)
         cv2.putText(img, text, (10, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1, cv2.LINE_AA)
-        safe = re.sub(r"[^A-Za-z0-9._-]", "_", v.label.replace("#", "_f"))
-        cv2.imwrite(str(outdir / f"{Path(safe).stem}.jpg"), img)
+        cv2.imwrite(str(outdir / f"{_debug_name(v.label, used_names)}.jpg"), img)
         n += 1
     w, h = cam.image_size
     canvas = np.full((h, w, 3), 255, np.uint8)
