@@ -33,13 +33,13 @@ from occpos.config import EstimateConfig, HeightConfig
 from occpos.errors import CalibrationError, InputError
 from occpos.estimate.body import BodyModel
 from occpos.estimate.estimator import PositionEstimator
-from occpos.estimate.height import HeightFilter
 from occpos.pose.keypoints import FrameKeypoints, Person
 from occpos.pose.schema import COCO17, NUM_KEYPOINTS
 
 _PRIOR_SAMPLES = 2.0  # the prior ratio counts like 2 samples (a weak pull, only decisive when inseparable)
 _RATIO_SE_MAX = 0.01  # a fitted ratio with a larger standard error (1 % of the height) is not used; chosen here
 _ROBUST_K = 3.5  # samples beyond 3.5 robust sigmas are dropped (Rayleigh tail exp(-3.5^2/2) = 0.2 %)
+_MIN_HEIGHTS = 5  # fewest height measurements of a truth person for its median to replace the default
 _MIN_SIGMA = 0.005  # m: floor of a fitted scatter (a perfect synthetic fit would give 0 and infinite weight)
 
 
@@ -223,16 +223,17 @@ def associate(frames: Iterable[FrameKeypoints], truth: Truth, estimator: Positio
 
 
 def measure_heights(samples: Samples, estimator: PositionEstimator, height_cfg: HeightConfig) -> None:
-    """Fill the heights not given by the truth: per truth person, the sliding-window filter over its
-    detections' height measurements (thesis sec. 4.6) with ``estimator``'s body model, else the default."""
+    """Fill the heights not given by the truth: per truth person, the median of its detections' in-range height
+    measurements (thesis sec. 4.6) with ``estimator``'s body model (offline, all frames are available: more
+    robust than the live sliding window), else the default when fewer than ``_MIN_HEIGHTS`` were measured."""
     for pid in sorted(set(samples.ids)):
         sel = np.array([i == pid for i in samples.ids]) & ~samples.height_given
         if not sel.any():
             continue
-        filt = HeightFilter(height_cfg)
-        for k in np.flatnonzero(sel):
-            filt.update(estimator.measure_height(Person(samples.keypoints[k])))
-        samples.heights[sel] = filt.height
+        m = np.array([estimator.measure_height(Person(samples.keypoints[k])) or np.nan
+                      for k in np.flatnonzero(sel)], dtype=np.float64)
+        m = m[np.isfinite(m) & (m >= height_cfg.min_height) & (m <= height_cfg.max_height)]
+        samples.heights[sel] = float(np.median(m)) if m.size >= _MIN_HEIGHTS else height_cfg.default
 
 
 # ---------------------------------------------------------------------- fitting
@@ -407,8 +408,14 @@ def fit_recording(camera: Camera, body: BodyModel, samples: Samples, cfg: Estima
     new, report = fit_body(camera, body, samples, cfg, fit_ratios=fit_ratios, min_samples=min_samples,
                            min_frames=min_frames)
     if not samples.height_given.all():
+        heights0 = samples.heights.copy()
         measure_heights(samples, PositionEstimator(camera, new, cfg, default_height=height_cfg.default),
                         height_cfg)
         new, report = fit_body(camera, body, samples, cfg, fit_ratios=fit_ratios, min_samples=min_samples,
                                min_frames=min_frames)
+        # "before" = the initial model with the heights it measures itself (not those of the fitted model)
+        before = _errors(camera, body, Samples(samples.keypoints, samples.truth, heights0, samples.frames,
+                                               samples.ids, samples.height_given), cfg)
+        report.error_before, report.error_before_median = float(np.mean(before)), float(np.median(before))
+        new.meta["mean_error_before_m"] = round(report.error_before, 4)
     return new, report
