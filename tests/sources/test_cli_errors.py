@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 import pytest
-from media import write_mjpeg_avi
+from sources_media import write_mjpeg_avi
 
 
 @pytest.mark.parametrize("case", ["missing", "zero_frames", "refused_url", "empty_folder"])

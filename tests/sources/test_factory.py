@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import cv2
 import pytest
-from media import frame_image, write_mjpeg_avi
+from sources_media import frame_image, write_mjpeg_avi
 
 from occpos.errors import SourceError
 from occpos.sources import Frame, FrameSource, SourceStats, open_source

@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-from media import decode_index, frame_image
+from sources_media import decode_index, frame_image
 
 from occpos.errors import SourceError
 from occpos.sources import open_source

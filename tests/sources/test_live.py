@@ -8,8 +8,8 @@ import threading
 import time
 
 import pytest
-from http_server import LoopbackHttp
-from media import decode_index, write_mjpeg_avi
+from sources_http import LoopbackHttp
+from sources_media import decode_index, write_mjpeg_avi
 
 from occpos.errors import SourceError
 from occpos.sources import open_source

@@ -6,7 +6,7 @@ import os
 import time
 
 import pytest
-from media import decode_index, write_h264_mp4, write_mjpeg_avi
+from sources_media import decode_index, write_h264_mp4, write_mjpeg_avi
 
 from occpos.errors import SourceError
 from occpos.sources import open_source

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 import cv2
-from media import frame_image
+from sources_media import frame_image
 
 
 class _MjpegHandler(http.server.BaseHTTPRequestHandler):
