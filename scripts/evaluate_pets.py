@@ -21,8 +21,8 @@ Protocol:
    person whose box bottom is lower in the image (closer to the camera, so in front). Reported: their recall
    and matched error.
 
-Also reported, untracked: every detection with score >= track.high_score estimated alone per frame (both
-methods), which shows what the tracker adds.
+Also reported: the same tracks after the offline RTS smoother (``--smooth``), and, untracked, every detection
+with score >= track.high_score estimated alone per frame (both methods), which shows what the tracker adds.
 
 Usage: ``python scripts/evaluate_pets.py [--keypoints KP.jsonl] [--workdir runs/pets] [--json OUT.json]``
 """
@@ -161,18 +161,21 @@ def fit_body(kp: Path, truth: dict, targets: set, workdir: Path) -> tuple[Path |
     return out, f"fitted on frames {FIT_FRAMES[0]}-{FIT_FRAMES[1]} ({out})"
 
 
-def track(kp: Path, body: Path | None, method: str, workdir: Path, extra: list[str]) -> tuple[list[dict], dict]:
+def track(kp: Path, body: Path | None, method: str, workdir: Path, extra: list[str]
+          ) -> tuple[list[dict], dict, list[dict]]:
+    """occpos track on the evaluation frames -> (online rows, summary, RTS-smoothed rows)."""
     from occpos.track.output import read_positions
 
     out = workdir / f"track_{method}"
     cmd = ["occpos", "track", "--camera", str(CAMERA), "--keypoints", str(kp), "-o", str(out), "--method", method,
-           "--no-map", "-q", *extra]
+           "--no-map", "--smooth", "-q", *extra]
     if body is not None:
         cmd += ["--body", str(body)]
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed ({r.returncode}): {r.stderr.strip()}")
-    return read_positions(out / "positions.csv"), json.loads((out / "summary.json").read_text())
+    return (read_positions(out / "positions.csv"), json.loads((out / "summary.json").read_text()),
+            read_positions(out / "positions_smoothed.csv"))
 
 
 def per_frame_rows(kp: Path, body: Path | None, method: str) -> list[dict]:
@@ -274,9 +277,10 @@ def main() -> int:
                      "hidden_definition": {"occluders_px": OCCLUDERS, "person_overlap": PERSON_OVERLAP},
                      "evaluator": "occpos.evaluate.trajectory.evaluate_trajectory", "runs": {}}
     for method in (args.method, "box"):
-        rows, summ = track(keval, body, method, args.workdir, args.track_arg)
+        rows, summ, smoothed = track(keval, body, method, args.workdir, args.track_arg)
         results["runs"][f"{method} tracked"] = {**evaluate(rows, truth, targets, hidden),
                                                 "tracks": len(summ["tracks"]), "fps": summ["fps"]}
+        results["runs"][f"{method} tracked + RTS (offline)"] = evaluate(smoothed, truth, targets, hidden)
         results["runs"][f"{method} per-frame"] = evaluate(per_frame_rows(keval, body, method), truth, targets,
                                                           hidden)
     hdr = "| run | MODA | MODP | precision | recall | mean err (m) | hidden recall | hidden err (m) |"

@@ -213,3 +213,17 @@ def test_height_kept_per_track(tmp_path):
     assert by_id[1].height_known and by_id[1].height == pytest.approx(1.62, abs=0.01)
     assert by_id[2].height_known and by_id[2].height == pytest.approx(1.91, abs=0.01)
     assert tr.track_height(1)[0] == pytest.approx(1.62, abs=0.01)
+
+
+def test_coasting_track_leaving_the_view_is_deleted():
+    from occpos.track.tracker import Tracker
+
+    cfg = Config()
+    cfg.track.birth_hits = 1
+    cfg.track.max_coast = 5.0
+    tr = Tracker(cfg.track, cfg.height, height_factory=FixedHeight, in_view=lambda xy: xy[:, 0] < 3.0)
+    frames = [[make_estimate([1.0 + 1.0 * i * DT, 1.0], sigma=0.01)] if i < 15 else [] for i in range(30)]
+    out = run(tr, frames)  # last detection at x = 2.4 m; the prediction crosses x = 3 m near frame 20
+    coast = [i for i in range(15, 30) if out[i]]
+    assert coast and all(out[i][0].predicted for i in coast)
+    assert 18 <= len(coast) + 15 <= 22 and tr.finished[0]["status"] == "left view"

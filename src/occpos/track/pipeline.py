@@ -14,6 +14,8 @@ import time as _time
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from occpos.errors import InputError
 from occpos.estimate.records import PersonEstimate
 from occpos.pose.keypoints import FrameKeypoints, Person
@@ -63,10 +65,15 @@ class TrackPipeline:
         est_cfg = dataclasses.replace(cfg.estimate, method=self.method if self.method in ("wmean", "lsq")
                                       else cfg.estimate.method)
         self.estimator = PositionEstimator(camera, body, est_cfg)  # also measures heights for every method
-        self.tracker = tracker or Tracker(cfg.track, cfg.height, keep_history=keep_history)
+        self.tracker = tracker or Tracker(cfg.track, cfg.height, keep_history=keep_history, in_view=self.in_view)
         self.timings = {"estimate": 0.0, "track": 0.0}
         self.n_estimates = 0
         self.n_reestimates = 0
+
+    def in_view(self, xy: np.ndarray) -> np.ndarray:
+        """(N, 2) floor points m -> (N,) bool: the point on the floor projects inside the image."""
+        uv = self.camera.project(np.c_[xy, np.zeros(len(xy))])
+        return np.all(np.isfinite(uv), axis=1) & self.camera.in_image(np.nan_to_num(uv, nan=-1e9))
 
     @property
     def height_dependent(self) -> bool:

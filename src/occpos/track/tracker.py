@@ -11,7 +11,8 @@ One :meth:`Tracker.step` per frame (or per fused time window):
    ``estimate.extra["height_measurement"]``; unmatched high detections start tentative tracks;
 5. life cycle: a tentative track is confirmed after ``birth_hits`` consecutive hits and deleted on its first
    miss; a confirmed track that misses coasts on its prediction (rows flagged ``predicted``, covariance growing)
-   until ``max_coast`` seconds after its last update, then is deleted.
+   until ``max_coast`` seconds after its last update, then is deleted; with an ``in_view`` test (the track
+   pipeline gives one from the camera) a coasting track whose prediction leaves the image is deleted at once.
 
 Choice: tentative tracks are not output (no rows) — a safety consumer should not see one-frame false
 detections; track ids are given at confirmation, so they are dense (1, 2, 3, ...).
@@ -111,7 +112,8 @@ class Tracker:
     """
 
     def __init__(self, cfg: Any, height_cfg: Any, *, keep_history: bool | None = None,
-                 height_factory: Callable[[], Any] | None = None) -> None:
+                 height_factory: Callable[[], Any] | None = None,
+                 in_view: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         self.cfg = cfg
         self.height_cfg = height_cfg
         self.keep_history = bool(cfg.smooth if keep_history is None else keep_history)
@@ -121,6 +123,7 @@ class Tracker:
             def height_factory() -> Any:
                 return HeightFilter(height_cfg)
         self._height_factory = height_factory
+        self.in_view = in_view  # (N, 2) floor m -> (N,) bool; a coasting track leaving the view is deleted
         self.tracks: list[Track] = []
         self.finished: list[dict] = []          # summaries of deleted confirmed tracks
         self.histories: dict[int, list[HistoryStep]] = {}  # track id -> rows (keep_history only)
@@ -209,11 +212,18 @@ class Tracker:
             self.last_assignment[d] = t.track_id
 
         survivors: list[Track] = []
+        coasting = [t for t in self.tracks if id(t) not in matched_tracks and t.confirmed]
+        gone: set[int] = set()
+        if self.in_view is not None and coasting:
+            seen = self.in_view(np.array([t.filter.kf.x[:2, 0] for t in coasting]))
+            gone = {id(t) for t, v in zip(coasting, seen, strict=True) if not v}
         for t in self.tracks:
             if id(t) in matched_tracks:
                 survivors.append(t)
             elif not t.confirmed:
                 continue                                  # tentative + miss: deleted
+            elif id(t) in gone:
+                self._finish(t, "left view")              # predicted out of the camera's view: it walked out
             elif time - t.last_time > cfg.max_coast:
                 self._finish(t)
             else:
@@ -274,8 +284,8 @@ class Tracker:
                 "predicted_rows": t.predicted_rows, "height": float(t.height.height),
                 "height_sigma": float(t.height.sigma), "height_known": bool(t.height.known)}
 
-    def _finish(self, t: Track) -> None:
-        self.finished.append(self._summary(t, "deleted"))
+    def _finish(self, t: Track, status: str = "deleted") -> None:
+        self.finished.append(self._summary(t, status))
 
     def track_height(self, track_id: int) -> tuple[float, float, bool]:
         """(height m, sigma m, known) of a confirmed track, active or deleted; KeyError if unknown."""
