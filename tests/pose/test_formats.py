@@ -123,6 +123,16 @@ def test_malformed_openpose_files_are_named(tmp_path, content, message):
     assert [f.frame for f in frames] == [0] and stats.skipped == 1 and stats.errors[0].startswith(str(bad))
 
 
+def test_normalised_openpose_coordinates_are_refused(tmp_path):
+    kp = np.abs(from_coco17(person(5).keypoints, "BODY_25")) / 1000.0  # like --keypoint_scale 3
+    kp[:, 2] = 0.9
+    (tmp_path / "a_0_keypoints.json").write_text(json.dumps({"people": [{"pose_keypoints_2d": kp.ravel().tolist()}]}))
+    with pytest.raises(InputError, match="normalised output"):
+        read_openpose_folder(tmp_path)
+    with pytest.raises(InputError, match="normalised output"):
+        load_any_keypoints(tmp_path / "a_0_keypoints.json")
+
+
 def test_openpose_folder_errors(tmp_path):
     with pytest.raises(InputError, match="no such folder"):
         read_openpose_folder(tmp_path / "nope")

@@ -238,7 +238,20 @@ def read_openpose_folder(folder: str | Path, size: tuple[int, int] | None = None
         seen[index] = f
         stats.frames += 1
     frames.sort(key=lambda fr: fr.frame)
+    _check_pixels(frames, folder)
     return frames
+
+
+def _check_pixels(frames: list[FrameKeypoints], where: object) -> None:
+    """OpenPose's --keypoint_scale 3/4 writes coordinates in [0, 1] / [-1, 1]: refuse them (occpos needs pixels)."""
+    kps = [f.keypoint_array() for f in frames if f.people]
+    if not kps:
+        return
+    kp = np.concatenate(kps)
+    seen = kp[..., 2] > 0
+    if seen.any() and np.abs(kp[..., :2][seen]).max() <= 1.0:
+        raise InputError(f"{where}: all keypoint coordinates lie within [-1, 1]: normalised output (OpenPose "
+                         "--keypoint_scale 3 or 4); occpos needs pixels (--keypoint_scale 0, the default)")
 
 
 def write_openpose_folder(folder: str | Path, frames: Iterable[FrameKeypoints], layout: str = "BODY_25",
@@ -496,5 +509,7 @@ def load_any_keypoints(path: str | Path, *, size: tuple[int, int] | None = None,
     if kind == "openpose-file":
         p = Path(path)
         index = openpose_frame_index(p)
-        return [parse_openpose(_load_json(p), str(p), 0 if index is None else index, size, fps)]
+        frames = [parse_openpose(_load_json(p), str(p), 0 if index is None else index, size, fps)]
+        _check_pixels(frames, p)
+        return frames
     return read_coco_results(path, images=images, size=size, fps=fps, visibility=visibility, on_error=on_error)
