@@ -1,0 +1,314 @@
+#!/usr/bin/env python
+"""Accuracy benchmark over the shipped scenes (and PETS 2009 when available) -> docs/accuracy.md.
+
+Protocol (issue 5, section 3):
+
+1. ``occpos simulate`` every scene in ``scenes/`` (seed 0; the body-fit scene with seed 1, so the fitted body
+   model is tested on other people's proportions than it was fitted on);
+2. ``occpos body fit`` on ``thesis_bias`` (a person turning 360 deg on six landmarks, thesis eq. 4.7) -> a body
+   model used for every scene seen by the thesis camera; the WILDTRACK scene uses the shipped default body model
+   (biases are camera-specific);
+3. per method (``box`` = box-bottom baseline, ``ankles`` = ankles only, ``wmean`` = thesis weighted mean,
+   ``lsq`` = least squares):
+   - *Kalman*: ``occpos track --keypoints --method M --body B`` (one camera), or ``occpos fuse`` with
+     ``estimate.method: M`` for the multi-camera scene (fusion supports wmean and lsq only);
+   - *raw*: every detection scoring >= ``track.high_score`` estimated alone per frame with the estimator API
+     (default height ``height.default``; no tracking, no height memory); single-camera scenes only;
+4. ``occpos.evaluate.trajectory.evaluate_trajectory`` (gate 0.5 m) against truth.csv: mean / p90 / max of the
+   matched floor errors and MODA. For the landmark scenes (thesis_static, thesis_occluded) only frames in which
+   the person stands on a landmark are scored, and the thesis-style landmark table error (|mean - landmark|,
+   mean over visits) is given separately.
+5. PETS 2009 S2.L1: ``scripts/evaluate_pets.py`` (TRACK engineer) when its cached keypoints exist in
+   ``runs/pets`` (or ``--pets`` forces the pose run, minutes on 2 cores).
+
+Usage: ``python scripts/benchmark_accuracy.py [--workdir runs/accuracy] [--out docs/accuracy.md] [--quick]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+SCENES = ["thesis_static", "thesis_occluded", "thesis_walk", "crossing", "wildtrack_multicam"]
+LANDMARK_SCENES = {"thesis_static", "thesis_occluded"}
+MULTI = {"wildtrack_multicam"}
+METHODS = ["box", "ankles", "wmean", "lsq"]
+FUSE_METHODS = {"wmean", "lsq"}
+GATE = 0.5          # m, MVDet/WILDTRACK convention
+FIT_SEED = 1        # seed of the body-fit recording (evaluation scenes use seed 0)
+
+
+def log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def run(cmd: list[str], logfile: Path) -> subprocess.CompletedProcess:
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    logfile.write_text(" ".join(cmd) + "\n" + r.stdout + r.stderr)
+    return r
+
+
+def simulate(name: str, work: Path, seed: int, frames: int | None) -> Path:
+    out = work / f"sim_{name}_s{seed}"
+    cmd = ["occpos", "simulate", str(REPO / "scenes" / f"{name}.yaml"), "-o", str(out), "--seed", str(seed)]
+    if frames:
+        cmd += ["--frames", str(frames)]
+    r = run(cmd, work / f"simulate_{name}.log")
+    if r.returncode:
+        raise SystemExit(f"simulate {name} failed: {r.stderr.strip()}")
+    return out
+
+
+def fit_body(work: Path, frames: int | None) -> tuple[Path | None, str]:
+    sim = simulate("thesis_bias", work, FIT_SEED, frames)
+    out = work / "body_fit.yaml"
+    r = run(["occpos", "body", "fit", "--camera", str(sim / "irl.yaml"), "--keypoints", str(sim / "irl.jsonl"),
+             "--landmarks", str(sim / "landmarks.csv"), "--visits", str(sim / "visits.csv"), "-o", str(out)],
+            work / "body_fit.log")
+    if r.returncode:
+        last = (r.stderr.strip().splitlines() or ["?"])[-1][:200]
+        return None, f"shipped default body model (occpos body fit failed, rc {r.returncode}: {last})"
+    return out, f"fitted by `occpos body fit` on thesis_bias (seed {FIT_SEED}, {sim.name})"
+
+
+def read_positions(path: Path) -> list[dict]:
+    from occpos.evaluate.io import read_positions_csv
+
+    t = read_positions_csv(path)
+    return [{"frame": int(f), "time": float(tm), "track_id": tid, "x": float(x), "y": float(y),
+             "predicted": bool(p)} for f, tm, tid, x, y, p in
+            zip(t["frame"], t["time"], t["track_id"], t["x"], t["y"], t["predicted"], strict=True)]
+
+
+def tracked(sim: Path, method: str, body: Path | None, work: Path) -> list[dict] | None:
+    out = work / f"trk_{sim.name}_{method}"
+    cmd = ["occpos", "track", "-c", str(sim / "irl.yaml"), "-k", str(sim / "irl.jsonl"), "-o", str(out),
+           "--method", method, "--no-video", "--no-map", "-q"]
+    if body is not None:
+        cmd += ["--body", str(body)]
+    r = run(cmd, work / f"trk_{sim.name}_{method}.log")
+    if r.returncode:
+        log(f"track {sim.name} {method} failed: {r.stderr.strip()[-200:]}")
+        return None
+    return read_positions(out / "positions.csv")
+
+
+def fused(sim: Path, method: str, work: Path) -> list[dict] | None:
+    import yaml
+
+    cfg = work / f"fuse_{method}.yaml"
+    cfg.write_text(yaml.safe_dump({"estimate": {"method": method}}))
+    out = work / f"fuse_{sim.name}_{method}"
+    cmd = ["occpos", "fuse", "-o", str(out), "--config", str(cfg), "-q"]
+    for cam in sorted(p.stem for p in sim.glob("*.jsonl")):
+        cmd += ["--camera", str(sim / f"{cam}.yaml"), "--keypoints", str(sim / f"{cam}.jsonl")]
+    r = run(cmd, work / f"fuse_{sim.name}_{method}.log")
+    if r.returncode:
+        log(f"fuse {sim.name} {method} failed: {r.stderr.strip()[-200:]}")
+        return None
+    return read_positions(out / "positions.csv")
+
+
+def per_frame(sim: Path, method: str, body: Path | None) -> list[dict]:
+    """Untracked: each detection with score >= track.high_score estimated alone (default height)."""
+    from occpos.camera.model import Camera
+    from occpos.config import Config
+    from occpos.estimate.baseline import ankles_estimate, box_bottom_estimate
+    from occpos.estimate.body import BodyModel
+    from occpos.estimate.estimator import PositionEstimator
+    from occpos.pose.keypoints import iter_keypoints
+
+    cfg = Config()
+    cfg.estimate.method = method if method in ("wmean", "lsq") else cfg.estimate.method
+    cam = Camera.load(sim / "irl.yaml")
+    bm = BodyModel.load(body) if body else BodyModel.default()
+    est = PositionEstimator(cam, bm, cfg.estimate)
+    rows = []
+    for fk in iter_keypoints(sim / "irl.jsonl"):
+        for j, p in enumerate(fk.people):
+            if p.score < cfg.track.high_score:
+                continue
+            if method == "box":
+                e = box_bottom_estimate(cam, p, frame=fk.frame, time=fk.time)
+            elif method == "ankles":
+                e = ankles_estimate(cam, p, bm, frame=fk.frame, time=fk.time)
+            else:
+                e = est.estimate(p, cfg.height.default, cfg.height.default_sigma, frame=fk.frame, time=fk.time)
+            if e is not None:
+                rows.append({"frame": fk.frame, "time": fk.time, "track_id": f"{fk.frame}_{j}",
+                             "x": float(e.xy[0]), "y": float(e.xy[1]), "predicted": False})
+    return rows
+
+
+def truth_rows(sim: Path) -> list[dict]:
+    from occpos.evaluate.io import read_truth_csv
+
+    t = read_truth_csv(sim / "truth.csv")
+    return [{"frame": int(f), "id": g, "x": float(x), "y": float(y)}
+            for f, g, x, y in zip(t["frame"], t["id"], t["x"], t["y"], strict=True)]
+
+
+def score(rows: list[dict], sim: Path, name: str) -> dict:
+    from occpos.evaluate.trajectory import evaluate_trajectory
+
+    truth = truth_rows(sim)
+    frames = (min(r["frame"] for r in truth), max(r["frame"] for r in truth))
+    out: dict = {}
+    if name in LANDMARK_SCENES:
+        from occpos.evaluate.io import read_landmarks_csv, read_visits_csv
+        from occpos.evaluate.landmarks import evaluate_visits
+
+        lms = read_landmarks_csv(sim / "landmarks.csv")
+        vis = read_visits_csv(sim / "visits.csv", lms)
+        keep = set()
+        for v in vis:
+            keep |= set(range(int(v["start"]), int(v["end"]) + 1))
+        truth = [r for r in truth if r["frame"] in keep]
+        rows_eval = [r for r in rows if r["frame"] in keep]
+        lm = evaluate_visits(rows, lms, vis) if rows else None
+        out["landmark_mean_error"] = lm["summary"]["mean_error"] if lm else float("nan")
+        out["landmark_max_error"] = lm["summary"]["max_error"] if lm else float("nan")
+    else:
+        rows_eval = rows
+    res = evaluate_trajectory(rows_eval, truth, gate=GATE, frames=frames)
+    out.update({k: res[k] for k in ("MODA", "MODP", "precision", "recall", "mean_error", "p90_error", "max_error",
+                                    "MOTA", "IDF1", "IDSW", "N_gt", "TP")})
+    return out
+
+
+def noise_model(name: str, frames: int | None) -> str:
+    from occpos.simulate.detector import DetectorModel
+    from occpos.simulate.scene import load_scene
+
+    sc = load_scene(REPO / "scenes" / f"{name}.yaml")
+    d = DetectorModel.from_dict(sc.detector)
+    parts = [f"pixel_sigma {d.pixel_sigma:g} x person px height (hip; COCO OKS ratios per type)",
+             f"miss kp {d.miss_keypoint:g}", f"miss person {d.miss_person:g}"]
+    if d.false_positives:
+        parts.append(f"FP {d.false_positives:g}/frame")
+    if d.invented_ankle:
+        parts.append(f"invented ankle {d.invented_ankle:g}")
+    if d.frame_drop:
+        parts.append(f"frame drop {d.frame_drop:g}")
+    if d.time_jitter:
+        parts.append(f"time jitter {d.time_jitter * 1000:g} ms")
+    occ = f"{len(sc.occluders)} occluders" if sc.occluders else "no occluders"
+    n = min(sc.n_frames, frames) if frames else sc.n_frames
+    return (f"{len(sc.cameras)} cam, {len(sc.people)} people, {n} frames @ {sc.fps:g} Hz, {occ}; "
+            + ", ".join(parts))
+
+
+def cell(r: dict | None, several: bool) -> str:
+    if r is None:
+        return "n/a"
+    if r["mean_error"] != r["mean_error"]:
+        return f"none within {GATE} m"
+    s = f"{r['mean_error']:.3f} / {r['p90_error']:.3f} / {r['max_error']:.3f}"
+    if several:
+        s += f"; MODA {r['MODA']:.3f}"
+    return s
+
+
+def pets(work: Path, force: bool) -> tuple[str, dict | None]:
+    script = REPO / "scripts" / "evaluate_pets.py"
+    if not script.is_file():
+        return "scripts/evaluate_pets.py does not exist: PETS not evaluated", None
+    cache = REPO / "runs" / "pets" / "keypoints_1280.jsonl"
+    if not cache.is_file() and not force:
+        return (f"PETS not run: no cached pose keypoints at {cache.relative_to(REPO)} (run "
+                "`python scripts/evaluate_pets.py` once, minutes on 2 cores, or pass --pets)"), None
+    out = work / "pets.json"
+    r = run([sys.executable, str(script), "--json", str(out)], work / "pets.log")
+    if r.returncode or not out.is_file():
+        return f"scripts/evaluate_pets.py failed (rc {r.returncode}); see {work / 'pets.log'}", None
+    return "scripts/evaluate_pets.py (View_001, frames 400-794, body fitted on frames 0-399)", \
+        json.loads(out.read_text())
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--workdir", type=Path, default=REPO / "runs" / "accuracy", help="scratch folder")
+    ap.add_argument("--out", type=Path, default=REPO / "docs" / "accuracy.md", help="Markdown report")
+    ap.add_argument("--quick", action="store_true", help="first 150 frames of each scene (smoke run)")
+    ap.add_argument("--pets", action="store_true", help="run the PETS evaluation even without cached keypoints")
+    args = ap.parse_args()
+    work = args.workdir
+    work.mkdir(parents=True, exist_ok=True)
+    frames = 150 if args.quick else None
+    t0 = time.time()
+    body, body_note = fit_body(work, frames)
+    log(f"body: {body_note}")
+    results: dict = {"body": body_note, "gate_m": GATE, "scenes": {}}
+    for name in SCENES:
+        sim = simulate(name, work, 0, frames)
+        scene_res: dict = {"noise": noise_model(name, frames)}
+        for m in METHODS:
+            if name in MULTI:
+                rows = fused(sim, m, work) if m in FUSE_METHODS else None
+                scene_res[f"{m} kalman"] = score(rows, sim, name) if rows is not None else None
+                scene_res[f"{m} raw"] = None
+            else:
+                rows = tracked(sim, m, body, work)
+                scene_res[f"{m} kalman"] = score(rows, sim, name) if rows is not None else None
+                scene_res[f"{m} raw"] = score(per_frame(sim, m, body), sim, name)
+            log(f"{name} {m}: done ({time.time() - t0:.0f} s)")
+        results["scenes"][name] = scene_res
+    pets_note, pets_res = pets(work, args.pets)
+    results["pets"] = {"note": pets_note, "result": pets_res}
+    (work / "accuracy.json").write_text(json.dumps(results, indent=2, default=float) + "\n")
+    # ------------------------------------------------------------------ report
+    cols = [f"{m} {k}" for m in METHODS for k in ("raw", "kalman")]
+    several = {"thesis_walk", "crossing", "wildtrack_multicam"}
+    lines = ["# Accuracy benchmark", "",
+             f"Generated by `python scripts/benchmark_accuracy.py{' --quick' if args.quick else ''}` "
+             f"({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {time.time() - t0:.0f} s). "
+             "Synthetic scenes from `scenes/` (seed 0) through `occpos simulate`; body model: " + body_note + ".",
+             "", "Cells: matched floor error **mean / p90 / max (m)**, per frame, per-frame Hungarian within "
+             f"{GATE} m (MVDet/WILDTRACK CLEAR-MOD); MODA where several people walk. *raw* = every detection "
+             "estimated alone per frame (default height 1.75 m, no tracking); *kalman* = `occpos track --method` "
+             "(single camera) or `occpos fuse` (multi-camera; wmean/lsq only). Landmark scenes are scored only "
+             "while the person stands on a landmark.", "",
+             "| scene | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
+    for name, sr in results["scenes"].items():
+        lines.append(f"| {name} | " + " | ".join(cell(sr[c], name in several) for c in cols) + " |")
+    lines += ["", "Thesis-style landmark table error (|mean estimate - landmark|, mean / max over visits, m):", "",
+              "| scene | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
+    for name in LANDMARK_SCENES & set(results["scenes"]):
+        sr = results["scenes"][name]
+        lines.append(f"| {name} | " + " | ".join(
+            "n/a" if sr[c] is None else f"{sr[c]['landmark_mean_error']:.3f} / {sr[c]['landmark_max_error']:.3f}"
+            for c in cols) + " |")
+    lines += ["", "Recall / MODA / IDF1 of the tracked (kalman) runs:", "",
+              "| scene | " + " | ".join(f"{m} kalman" for m in METHODS) + " |", "|---|" + "---|" * len(METHODS)]
+    for name, sr in results["scenes"].items():
+        lines.append(f"| {name} | " + " | ".join(
+            "n/a" if sr[f"{m} kalman"] is None else
+            f"R {sr[f'{m} kalman']['recall']:.3f}, MODA {sr[f'{m} kalman']['MODA']:.3f}, "
+            f"IDF1 {sr[f'{m} kalman']['IDF1']:.3f}" for m in METHODS) + " |")
+    lines += ["", "## Noise model (per scene, `detector` section of the scene file)", ""]
+    lines += [f"- **{name}**: {sr['noise']}" for name, sr in results["scenes"].items()]
+    lines += ["", "Keypoint noise: std = pixel_sigma x the person's pixel height x (COCO OKS sigma of the keypoint "
+              "type / that of the hip); confidences N(0.85, 0.08) clipped to [0.3, 1], face keypoints x0.6 when "
+              "facing away; hidden keypoints (ray blocked by an occluder) and keypoints outside the image are "
+              "not reported, except invented ankles at the occluder edge with confidence 0.15-0.35 (thesis "
+              "Table 5.2). True bodies vary per person (keypoint height ratios +- 0.01 of height, thesis Table "
+              "4.3; widths +- 5 %); walking swings ankles +-stride/4 and lifts the swinging foot.", "",
+              "## PETS 2009 S2.L1 (real video)", "", pets_note, ""]
+    if pets_res and "table" in pets_res:
+        lines += [pets_res["table"], ""]
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = args.out.with_suffix(".tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    tmp.replace(args.out)
+    print("\n".join(lines))
+    log(f"wrote {args.out} ({time.time() - t0:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
