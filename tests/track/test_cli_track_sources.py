@@ -106,3 +106,24 @@ def test_publish_estimates_to_broker(tmp_path, thesis_camera, mosquitto):
     assert len(got) == 10
     assert all(isinstance(m, dict) for m in got)
     assert tuple(read_positions(tmp_path / "o" / "positions.csv")[0])[:len(COLUMNS)] == COLUMNS
+
+
+def test_track_rtsp_stream(tmp_path, shared_data):
+    """The PETS video served by a real GStreamer RTSP server; live source, frames may be dropped."""
+    from sources.rtsp_server import RtspServer, rtsp_unavailable
+
+    video = shared_data("pets2009-s2l1", "video", "vtest.avi")
+    reason = rtsp_unavailable()
+    if reason:
+        pytest.skip(f"GStreamer RTSP server unavailable: {reason}")
+    server = RtspServer(video=video, log_path=tmp_path / "rtsp.log").start()
+    try:
+        out = tmp_path / "out"
+        rc = main(["track", server.url, "--camera", str(REPO / "calib" / "pets2009_view001.yaml"), "-o", str(out),
+                   "--max-frames", "3", "-q", "--no-map"])
+    finally:
+        server.stop()
+    assert rc == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["frames"]["processed"] == 3 and s["input"]["source"]["spec"].startswith("rtsp://")
+    assert s["frames"]["source_stats"] is not None

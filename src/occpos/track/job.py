@@ -303,6 +303,8 @@ def run_track(job: TrackJob) -> dict:
         "fps": round(frames / loop_s, 3) if loop_s > 0 else None,
         "wall_s": round(_time.perf_counter() - t_start, 3),
         "outputs": outputs,
+        "publish": ({"url": job.publish, "sent": getattr(publisher, "sent", None),
+                     "dropped": getattr(publisher, "dropped", None)} if publisher is not None else None),
         "config": cfg.to_dict(),
         "versions": _versions(),
     }
