@@ -79,12 +79,15 @@ DETECTORS = ("auto", "sb", "classic")
 
 
 def detect_corners(gray: np.ndarray, board: Board, detector: str = "auto",
-                   subpix_half: int = DEFAULT_SUBPIX_HALF, adaptive: bool = True) -> np.ndarray | None:
+                   subpix_half: int = DEFAULT_SUBPIX_HALF, adaptive: bool = True,
+                   fallback: bool = True) -> np.ndarray | None:
     """(H, W) uint8 gray -> (cols*rows, 2) float32 corner pixels (row-major), or None when no board is found.
 
     ``detector``: ``"classic"`` = ``findChessboardCorners`` (adaptive threshold) + ``cornerSubPix`` with a
     ``2*subpix_half+1`` square window (OpenCV's sample); ``"sb"`` = ``findChessboardCornersSB`` (``EXHAUSTIVE |
-    ACCURACY``); ``"auto"`` = classic, then SB where classic finds nothing.
+    ACCURACY``); ``"auto"`` = classic, then SB where classic finds nothing and ``fallback`` is set (SB costs
+    ~2-4 s on a 1080p frame without a board, measured here: keep it for still images, not every video frame).
+    The classic detector runs with ``CALIB_CB_FAST_CHECK`` (1080p frame without a board: 1.0 s -> 0.06 s).
 
     ``adaptive``: shrink the cornerSubPix half window to ``ADAPTIVE_FRACTION`` of the smallest corner spacing
     in this view, so the window never reaches the neighbouring corners of a small or oblique board.
@@ -95,7 +98,7 @@ def detect_corners(gray: np.ndarray, board: Board, detector: str = "auto",
     if detector == "sb":
         return _detect_sb(gray, board)
     corners = _detect_classic(gray, board, subpix_half, adaptive)
-    if corners is None and detector == "auto":
+    if corners is None and detector == "auto" and fallback:
         corners = _detect_sb(gray, board)
     return corners
 
@@ -121,7 +124,7 @@ def subpix_half_for(corners: np.ndarray, board: Board, max_half: int) -> int:
 def _detect_classic(gray: np.ndarray, board: Board, subpix_half: int, adaptive: bool = True) -> np.ndarray | None:
     import cv2
 
-    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
     ok, corners = cv2.findChessboardCorners(gray, board.pattern_size, flags=flags)
     if not ok or corners is None or len(corners) != board.n_corners:
         return None

@@ -162,11 +162,12 @@ def _is_duplicate(c: np.ndarray, previous: list[np.ndarray], tol: float) -> bool
 
 
 def detect_views(inputs: list[tuple[str, Path]], board: Board, opts: CalibOptions, keep_images: bool = False,
-                 progress: bool = True) -> tuple[list[View], list[View], tuple[int, int], int]:
+                 progress: bool = True) -> tuple[list[View], list[View], tuple[int, int], int, int]:
     """Detect the board in every input frame.
 
-    Returns (views, skipped, image_size (w, h), frames read). ``skipped`` holds video views dropped as
-    near-duplicates, blurred or by thinning (status "skipped" with a reason). All frames must share one size.
+    Returns (views, skipped, image_size (w, h), frames read, frames without a board). ``skipped`` holds video
+    views dropped as near-duplicates, blurred or by thinning, and still images without a board (no corners),
+    each with status "skipped" and a reason. All frames must share one size.
     """
     import cv2
 
@@ -178,6 +179,8 @@ def detect_views(inputs: list[tuple[str, Path]], board: Board, opts: CalibOption
     first_label = ""
     n_read = 0
     video_prev: list[np.ndarray] = []
+    no_board: list[View] = []
+    n_no_board = 0
     total = _count_frames(inputs, max(1, opts.every))
     with Progress("detecting board corners", total=total, unit="frames", enabled=progress) as bar:
         for label, img, is_video in _iter_frames(inputs, max(1, opts.every)):
@@ -189,9 +192,15 @@ def detect_views(inputs: list[tuple[str, Path]], board: Board, opts: CalibOption
                 raise InputError(f"{label}: image is {w}x{h} px but {first_label} is {size[0]}x{size[1]} px; "
                                  "calibrate one resolution at a time")
             gray = to_gray(img)
-            corners = detect_corners(gray, board, opts.detector, opts.subpix_half, opts.subpix_adaptive)
+            corners = detect_corners(gray, board, opts.detector, opts.subpix_half, opts.subpix_adaptive,
+                                     fallback=not is_video)
             bar.advance(found=len(views))
             if corners is None:
+                if is_video:
+                    n_no_board += 1
+                else:
+                    no_board.append(View(label, np.zeros((0, 2), np.float32), float("nan"), status="skipped",
+                                         reason=f"no {board.cols}x{board.rows} board (inner corners) found"))
                 continue
             view = View(label, corners, board_edge_width(gray, board, corners), video=is_video)
             if is_video:
@@ -221,9 +230,9 @@ def detect_views(inputs: list[tuple[str, Path]], board: Board, opts: CalibOption
         for i, v in enumerate(vid):
             if i not in keep:
                 v.status, v.reason = "skipped", f"thinned to --max-views {opts.max_views}"
-    skipped += [v for v in views if v.status == "skipped"]
+    skipped += [v for v in views if v.status == "skipped"] + no_board
     views = [v for v in views if v.status == "used"]
-    return views, skipped, size, n_read
+    return views, skipped, size, n_read, n_no_board + len(no_board)
 
 
 # ------------------------------------------------------------- calibration
@@ -303,9 +312,10 @@ def calibrate_intrinsics(inputs: list[str | Path], board: Board, opts: CalibOpti
 
     opts = opts or CalibOptions()
     items = expand_inputs(inputs)
-    views, skipped, size, n_read = detect_views(items, board, opts, keep_images=keep_images, progress=progress)
+    views, skipped, size, n_read, n_no_board = detect_views(items, board, opts, keep_images=keep_images,
+                                                            progress=progress)
     if len(views) < MIN_VIEWS:
-        found = len(views) + len([v for v in skipped if "duplicate" not in v.reason])
+        found = n_read - n_no_board
         raise CalibrationError(
             f"board {board.cols}x{board.rows} (INNER corners, columns x rows) found in {found} of {n_read} "
             f"frames; need >= {MIN_VIEWS} distinct views. Check --board counts inner corners (a 10x7-square "
@@ -372,6 +382,7 @@ def calibrate_intrinsics(inputs: list[str | Path], board: Board, opts: CalibOpti
                   "note": "cols x rows are INNER corners"},
         "options": {k: getattr(opts, k) for k in opts.__dataclass_fields__},
         "frames_read": n_read,
+        "frames_without_board": n_no_board,
         "rms_px": res["rms"],
         "K": K.tolist(),
         "dist": dict(zip(_DIST_NAMES, dist.tolist(), strict=False)),

@@ -69,7 +69,8 @@ def intrinsics(
     K = res.camera.K
     s = r["std"]
     typer.echo(f"{r['n_used']} views used, {r['n_dropped']} dropped, {r['n_skipped']} skipped, "
-               f"{r['frames_read']} frames read; RMS {r['rms_px']:.4f} px")
+               f"{r['frames_read']} frames read ({r['frames_without_board']} without a board); "
+               f"RMS {r['rms_px']:.4f} px")
     typer.echo(f"fx={K[0, 0]:.3f} (+-{s.get('fx', 0):.3f}) fy={K[1, 1]:.3f} (+-{s.get('fy', 0):.3f}) "
                f"cx={K[0, 2]:.3f} (+-{s.get('cx', 0):.3f}) cy={K[1, 2]:.3f} (+-{s.get('cy', 0):.3f}) px")
     typer.echo("dist=[" + ", ".join(f"{v:.5f}" for v in res.camera.dist) + "]")
