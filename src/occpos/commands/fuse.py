@@ -116,6 +116,9 @@ def publish(
     live_clock: bool = typer.Option(True, "--live-clock/--file-clock", help="Add the wall clock at start "
                                     "to the file's times (s), as a live camera would stamp them."),
     clock_offset: float = typer.Option(0.0, "--clock-offset", help="Added to every capture time (s)."),
+    start_at: float = typer.Option(None, "--start-at", help="Unix time (s) at which to publish the first frame "
+                                   "(several nodes given the same value run in step; with --live-clock it is "
+                                   "also the time base)."),
     username: str = typer.Option(None, "--username", help="Broker user name."),
     password: str = typer.Option(None, "--password", help="Broker password (or OCCPOS_MQTT_PASSWORD).",
                                  envvar="OCCPOS_MQTT_PASSWORD"),
@@ -134,7 +137,8 @@ def publish(
     cam = Camera.load(camera)
     r = run_node(cam, keypoints, broker, cfg, _load_body(body), speed=speed, username=username,
                  password=password, tls_ca=str(tls_ca) if tls_ca else None, include_keypoints=not no_keypoints,
-                 clock_offset=clock_offset, time_base=time.time() if live_clock else None)
+                 clock_offset=clock_offset, start_at=start_at,
+                 time_base=(start_at or time.time()) if live_clock else None)
     typer.echo(f"published {r['sent']} messages ({r['bytes']} bytes) for camera {r['camera']}, "
                f"{r['dropped']} dropped")
 

@@ -12,13 +12,13 @@ stall the others). A camera silent for ``mqtt.camera_timeout`` seconds is report
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from occpos.camera.model import Camera
+from occpos.errors import InputError
 from occpos.estimate.records import PersonEstimate
 from occpos.fuse.cluster import cluster_estimates
 from occpos.fuse.fusion import JointBody, fuse_joint, fuse_mean
@@ -42,7 +42,7 @@ class FusedFrame:
 
 @dataclass
 class CameraState:
-    last_arrival: float = -math.inf
+    last_arrival: float | None = None  # wall clock (s) of the last message; None = never seen
     messages: int = 0
     stale: bool = False
     stale_events: int = 0
@@ -100,6 +100,8 @@ class FusionEngine:
                  fps: float | None = None, expected: list[str] | None = None, live: bool = False) -> None:
         from occpos.track.tracker import Tracker
 
+        if cfg.fuse.sync_reference not in ("frame", "seed"):
+            raise InputError(f"fuse.sync_reference: expected 'frame' or 'seed', got {cfg.fuse.sync_reference!r}")
         self.cfg = cfg
         self.cameras = dict(cameras or {})
         self.body = None if body is None else (body if isinstance(body, JointBody) else JointBody.from_body(body))
@@ -116,6 +118,7 @@ class FusionEngine:
         self._first_arrival: float | None = None
         self.states: dict[str, CameraState] = {c: CameraState() for c in self.expected}
         self._due_since: float | None = None
+        self._t0: float | None = None  # wall clock of the first poll (expected cameras not yet seen count from it)
         self.frames = 0
         self.events: list[str] = []
 
@@ -175,13 +178,17 @@ class FusionEngine:
 
     def _live_cameras(self, now: float) -> set[str]:
         live = set()
+        if self._t0 is None:
+            self._t0 = now
         for cam, st in self.states.items():
-            if self.live and now - st.last_arrival > self.cfg.mqtt.camera_timeout:
+            seen = st.last_arrival if st.last_arrival is not None else self._t0
+            if self.live and now - seen > self.cfg.mqtt.camera_timeout:
                 if not st.stale:
                     st.stale = True
                     st.stale_events += 1
-                    self._event(f"camera {cam} stopped publishing (nothing for "
-                                f"{self.cfg.mqtt.camera_timeout:g} s); carrying on with the others")
+                    what = "stopped publishing" if st.last_arrival is not None else "has not published"
+                    self._event(f"camera {cam} {what} (nothing for {self.cfg.mqtt.camera_timeout:g} s); "
+                                "carrying on with the others")
                 continue
             live.add(cam)
         return live

@@ -106,12 +106,15 @@ def run_node(camera: Camera, keypoints: str | Path, url: str, cfg: Any, body: An
              speed: float = 1.0, network: NetworkEmulation | None = None, username: str | None = None,
              password: str | None = None, tls_ca: str | None = None, include_keypoints: bool = True,
              clock_offset: float = 0.0, time_base: float | None = None, max_frames: int | None = None,
-             wait_connected: float = 10.0, extra_payloads: Iterable[tuple[int, bytes]] = ()) -> dict:
+             wait_connected: float = 10.0, extra_payloads: Iterable[tuple[int, bytes]] = (),
+             start_at: float | None = None) -> dict:
     """Publish a keypoints file's per-camera estimates as a live node would, paced by the frame times.
 
     ``speed`` scales the pacing (2 = twice real time; 0 = as fast as possible). ``time_base`` (s) is added to
     the file's times (e.g. ``time.time()`` at start, so times look like a live clock). ``extra_payloads``:
-    (after frame index, raw bytes) injected verbatim (malformed-message tests). Returns publish counters.
+    (after frame index, raw bytes) injected verbatim (malformed-message tests). ``start_at`` (Unix time, s):
+    the first frame is published then (nodes given the same value run in step, like live cameras sharing an NTP
+    clock). Returns publish counters.
     """
     from occpos.estimate.body import BodyModel
     from occpos.fuse.mqtt import EstimatePublisher
@@ -127,6 +130,9 @@ def run_node(camera: Camera, keypoints: str | Path, url: str, cfg: Any, body: An
     held: list[tuple[float, int, bytes]] = []  # (due wall time, seq, payload)
     seq = 0
     t0_wall = time.monotonic()
+    if start_at is not None:
+        t0_wall += max(0.0, start_at - time.time())
+        time.sleep(max(0.0, t0_wall - time.monotonic()))
     t0_data: float | None = None
     frames = 0
     from occpos.fuse.messages import encode_estimates

@@ -1,0 +1,185 @@
+"""End to end: `occpos fuse` offline on a simulated 3-camera scene; live nodes + aggregator on a real Mosquitto
+give the same output; the live system survives a broker restart, a killed node, malformed messages, jitter,
+loss and duplicates."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fuse_helpers import crossing_scene, write_scene
+
+from occpos.cli import main
+from occpos.config import Config
+from occpos.evaluate.trajectory import evaluate_trajectory
+from occpos.track.output import read_positions
+
+FPS = 10.0
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("scene")
+    cams, kps, truth = write_scene(crossing_scene(3, duration=5.0), folder)
+    return folder, cams, kps, truth
+
+
+def _metrics(rows, truth):
+    rows = [{**r, "frame": int(round(r["time"] * FPS))} for r in rows]
+    return evaluate_trajectory(rows, truth, gate=0.5)
+
+
+def _fuse_cli(cams, kps, out, *extra):
+    args = ["fuse"]
+    for c, k in zip(cams, kps, strict=True):
+        args += ["--camera", str(c), "--keypoints", str(k)]
+    return main(args + ["-o", str(out), "--quiet", *extra])
+
+
+def test_offline_fuse_cli(scene, tmp_path):
+    folder, cams, kps, truth = scene
+    assert _fuse_cli(cams, kps, tmp_path / "fused") == 0
+    rows = read_positions(tmp_path / "fused" / "positions.csv")
+    header = (tmp_path / "fused" / "positions.csv").read_text().splitlines()[0].split(",")
+    assert header[:3] == ["frame", "time", "track_id"] and header[-1] == "cameras"
+    assert any(";" in r["cameras"] for r in rows), "some rows fused from several cameras"
+    fused = _metrics(rows, truth)
+    assert fused["recall"] > 0.9 and fused["mean_error"] < 0.15
+    # the best single camera through the same command
+    singles = []
+    for c, k in zip(cams, kps, strict=True):
+        out = tmp_path / c.stem
+        assert _fuse_cli([c], [k], out) == 0
+        singles.append(_metrics(read_positions(out / "positions.csv"), truth))
+    best = min(s["mean_error"] for s in singles)
+    assert fused["mean_error"] < best
+    summary = json.loads((tmp_path / "fused" / "summary.json").read_text())
+    assert summary["window_s"] == pytest.approx(0.5 / FPS)  # measured from the frame times: half a period
+    assert summary["sync"]["discarded_fraction"] == 0.0
+
+
+def test_fuse_cli_errors(scene, tmp_path, capsys):
+    folder, cams, kps, _ = scene
+    assert main(["fuse", "--camera", str(cams[0]), "-o", str(tmp_path / "x"), "--quiet"]) == 3
+    assert "one --keypoints per --camera" in capsys.readouterr().err
+    assert main(["fuse", "--track-dir", str(tmp_path), "-o", str(tmp_path / "y"), "--quiet"]) == 3
+
+
+def test_fuse_track_dirs(scene, tmp_path):
+    """Per-camera `occpos track`-style folders (positions.csv, camera.yaml) fused by --track-dir."""
+    folder, cams, kps, truth = scene
+    dirs = []
+    for c, k in zip(cams, kps, strict=True):
+        d = tmp_path / c.stem
+        assert _fuse_cli([c], [k], d) == 0
+        (d / "camera.yaml").write_text(c.read_text())
+        dirs += ["--track-dir", str(d)]
+    assert main(["fuse", *dirs, "-o", str(tmp_path / "f"), "--quiet"]) == 0
+    rows = read_positions(tmp_path / "f" / "positions.csv")
+    assert _metrics(rows, truth)["recall"] > 0.8
+
+
+def _start_aggregator(url, out, cfg, **kw):
+    from occpos.fuse.runner import run_aggregator
+
+    stop = threading.Event()
+    result: dict = {}
+
+    def target():
+        result.update(run_aggregator(url, "occpos/+/people", out, cfg, fps=FPS, progress=False, stop=stop, **kw))
+
+    th = threading.Thread(target=target, daemon=True)
+    th.start()
+    return th, stop, result
+
+
+def _wait_subscribed(out: Path, timeout=5.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and not (out / "fused.jsonl").exists():
+        time.sleep(0.05)
+    time.sleep(0.3)
+
+
+def test_live_equals_offline(scene, broker, tmp_path):
+    from occpos.camera.model import Camera
+    from occpos.estimate.body import BodyModel
+    from occpos.fuse.node import run_node
+
+    folder, cams, kps, _ = scene
+    cfg = Config()
+    assert _fuse_cli(cams, kps, tmp_path / "offline", "--fps", str(FPS)) == 0
+    th, stop, result = _start_aggregator(broker.url, tmp_path / "live", cfg, expected=["c1", "c2", "c3"])
+    _wait_subscribed(tmp_path / "live")
+    body = BodyModel.default()
+    nodes = [threading.Thread(target=run_node, args=(Camera.load(c), k, broker.url, cfg, body),
+                              kwargs={"speed": 5.0}) for c, k in zip(cams, kps, strict=True)]
+    for n in nodes:
+        n.start()
+    for n in nodes:
+        n.join(60)
+    time.sleep(0.5)
+    stop.set()
+    th.join(30)
+    assert result["received"] == 3 * 50
+    live = (tmp_path / "live" / "positions.csv").read_text()
+    offline = (tmp_path / "offline" / "positions.csv").read_text()
+    assert live.count("\n") > 50
+    assert live == offline
+    assert (tmp_path / "live" / "fused.jsonl").read_text() == (tmp_path / "offline" / "fused.jsonl").read_text()
+
+
+def test_live_survives_restart_kill_malformed_jitter_loss(scene, broker, tmp_path):
+    from occpos.camera.model import Camera
+    from occpos.estimate.body import BodyModel
+    from occpos.fuse.messages import encode_estimates
+    from occpos.fuse.node import NetworkEmulation, run_node
+
+    folder, cams, kps, _ = scene
+    cfg = Config()
+    cfg.mqtt.max_message_bytes = 20_000
+    cfg.mqtt.camera_timeout = 1.0
+    cfg.mqtt.reconnect_min, cfg.mqtt.reconnect_max = 0.1, 0.5
+    th, stop, result = _start_aggregator(broker.url, tmp_path / "live", cfg, expected=["c1", "c2", "c3"])
+    _wait_subscribed(tmp_path / "live")
+    body = BodyModel.default()
+    bad = [(3, b"not json at all"), (5, b'{"format": "occpos-estimates/9", "camera": "c2"}'),
+           (7, encode_estimates("c2", 10_000, 0.0, [], sent=0.0) + b" " * 30_000)]
+    net = NetworkEmulation(jitter=0.02, loss=0.1, duplicate=0.1, seed=4)
+    t0 = time.time() + 4.0  # every node starts then, stamping frames on the shared clock (NTP-like)
+    # the third node is a separate process (the CLI), killed half-way
+    n3 = subprocess.Popen([sys.executable, "-m", "occpos.cli", "publish", "--camera", str(cams[2]),
+                           "--keypoints", str(kps[2]), "--broker", broker.url, "--speed", "2",
+                           "--start-at", repr(t0)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    kw = {"speed": 2.0, "start_at": t0, "time_base": t0}
+    n1 = threading.Thread(target=run_node, args=(Camera.load(cams[0]), kps[0], broker.url, cfg, body),
+                          kwargs={**kw, "network": net})
+    n2 = threading.Thread(target=run_node, args=(Camera.load(cams[1]), kps[1], broker.url, cfg, body),
+                          kwargs={**kw, "extra_payloads": bad})
+    n1.start()
+    n2.start()
+    time.sleep(max(0.0, t0 + 0.6 - time.time()))
+    broker.restart(down_s=0.3)
+    time.sleep(max(0.0, t0 + 1.4 - time.time()))
+    n3.kill()
+    n3.wait(10)
+    n1.join(60)
+    n2.join(60)
+    time.sleep(1.5)  # > camera_timeout: the silent camera is reported
+    stop.set()
+    th.join(30)
+    s = json.loads((tmp_path / "live" / "summary.json").read_text())
+    assert s["dropped"]["malformed"] >= 1 and s["dropped"]["version"] >= 1 and s["dropped"]["oversized"] >= 1
+    assert s["reconnects"] >= 1
+    assert s["cameras"]["c3"]["messages"] >= 5 and s["cameras"]["c3"]["stale_events"] >= 1
+    assert any("stopped publishing" in e for e in s["events"])
+    rows = read_positions(tmp_path / "live" / "positions.csv")
+    assert rows, "the aggregator produced tracks"
+    late = [r for r in rows if r["time"] > t0 + 3.5 and r["cameras"]]
+    assert late and all("c3" not in r["cameras"] for r in late), "c1 and c2 carry on after c3 was killed"
+    assert np.isfinite([r["x"] for r in rows]).all()
