@@ -57,8 +57,10 @@ def _poses(n: int, rng: np.random.Generator) -> list[tuple[np.ndarray, np.ndarra
 
 
 def render_board_video(path: Path, n_views: int = 24, seed: int = 0, blur_sigma: float = 0.7,
-                       noise: float = 2.0, n_dup: int = 4, n_smear: int = 3) -> list:
-    """Write an MJPG .avi of a board seen by the synthetic camera; returns the poses (one per distinct view).
+                       noise: float = 2.0, n_dup: int = 4, n_smear: int = 3) -> tuple[list, set]:
+    """Write an MJPG .avi of a board seen by the synthetic camera.
+
+    Returns (poses (one per distinct view), frame indices of the motion-smeared frames).
 
     Each distinct pose is followed by ``n_dup`` frames with the same pose (a held-still board: near-duplicates),
     and ``n_smear`` views are motion-blurred along x (blurred boards). Pixel noise sigma ``noise`` grey levels.
@@ -93,13 +95,17 @@ def render_board_video(path: Path, n_views: int = 24, seed: int = 0, blur_sigma:
             frame = np.clip(img + rng.normal(0, noise, img.shape), 0, 255).astype(np.uint8)
             writer.write(cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR))
     writer.release()
-    return poses
+    smeared = {k * (1 + n_dup) + j for k in smear for j in range(1 + n_dup)}
+    return poses, smeared
+
+
+SMEARED: set = set()
 
 
 @pytest.fixture(scope="module")
 def board_video(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("video") / "board.avi"
-    render_board_video(path)
+    SMEARED.update(render_board_video(path)[1])
     return path
 
 
@@ -132,7 +138,10 @@ def test_synthetic_video_recovers_K(board_video, tmp_path):
     assert dev.max() < 1.0, dev.max()   # px (measured 0.28)
     reasons = [v["reason"] for v in rep["views"] if v["status"] == "skipped"]
     assert sum("duplicate" in r for r in reasons) >= 24 * 4 - 8   # held-still frames skipped
-    assert sum("blurred" in r for r in reasons) >= 2              # 3 motion-smeared views rendered
+    # 3 motion-smeared views rendered: never used (FAST_CHECK misses most; the edge-width test skips the rest)
+    used = [int(v["label"].split("#")[1]) for v in rep["views"] if v["status"] == "used"]
+    assert SMEARED and not SMEARED & set(used)
+    assert sum("blurred" in r for r in reasons) >= 1
     assert rep["n_used"] <= 24 and rep["rms_px"] < 0.5
 
 
