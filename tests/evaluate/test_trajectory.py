@@ -106,3 +106,33 @@ def test_summary_line_format():
     line = summary_line(evaluate_trajectory(*case1()))
     assert line.startswith("summary: MODA=0.667 MODP=0.600 precision=0.833 recall=0.833 mean_error=0.200m")
     assert "IDF1=0.667 IDSW=1" in line
+
+
+def test_agrees_with_motmetrics_when_installed():
+    """Cross-check against py-motmetrics (not a dependency: it needs pandas; skipped when absent)."""
+    mm = pytest.importorskip("motmetrics")
+    import numpy as np
+
+    from occpos.simulate import run_scene
+
+    res = run_scene({"fps": 10.0, "frames": 60, "cameras": [{"file": str(
+        __import__("pathlib").Path(__file__).resolve().parents[2] / "calib" / "thesis_irl_cam.yaml")}],
+        "people": [{"id": 1, "start": [4.0, 2.0], "path": [{"to": [7.0, 9.0]}]},
+                   {"id": 2, "start": [7.0, 2.0], "path": [{"to": [4.0, 9.0]}]}]})
+    rng = np.random.default_rng(0)
+    truth = res.truth
+    # estimates: truth + noise, ids swapped half way, some dropped, some false positives
+    est = [P(r["frame"], (r["id"] if r["frame"] < 30 else 3 - r["id"]), r["x"] + rng.normal(0, 0.15),
+             r["y"] + rng.normal(0, 0.15)) for r in truth if rng.random() > 0.1]
+    est += [P(f, 9, 5.0 + rng.normal(0, 0.3), 5.0) for f in range(0, 60, 7)]
+    ours = evaluate_trajectory(est, truth, gate=0.5)
+    acc = mm.MOTAccumulator(auto_id=False)
+    for f in range(60):
+        G = [(r["id"], r["x"], r["y"]) for r in truth if r["frame"] == f]
+        H = [(int(e["track_id"]), e["x"], e["y"]) for e in est if e["frame"] == f]
+        D = mm.distances.norm2squared_matrix(np.array([g[1:] for g in G]).reshape(-1, 2),
+                                             np.array([h[1:] for h in H]).reshape(-1, 2), max_d2=0.25)
+        acc.update([g[0] for g in G], [h[0] for h in H], np.sqrt(D), frameid=f)
+    s = mm.metrics.create().compute(acc, metrics=["mota", "idf1", "num_switches", "motp"], name="x").iloc[0]
+    assert ours["MOTA"] == pytest.approx(s["mota"]) and ours["IDF1"] == pytest.approx(s["idf1"])
+    assert ours["IDSW"] == s["num_switches"] and ours["MOTP"] == pytest.approx(s["motp"])

@@ -173,3 +173,23 @@ def test_false_positives_drops_and_jitter():
     assert 40 < ghosts                             # ~0.5 per kept frame, minus those out of view
     dt = np.array([fk.time - fk.frame / 10.0 for fk in fl])
     assert 0.005 < dt.std() < 0.02
+
+
+def test_speed_ten_people_four_cameras_thousand_frames():
+    """Issue 5: 10 people x 4 cameras x 1000 frames in seconds (vectorised); measured ~3 s here (2 cores)."""
+    import time
+
+    import yaml
+
+    d = yaml.safe_load((REPO / "scenes" / "wildtrack_multicam.yaml").read_text())
+    d["cameras"] = d["cameras"][:4]
+    d.pop("duration")
+    d["frames"] = 1000
+    for p in d["people"]:
+        p["leave"] = False
+    t0 = time.perf_counter()
+    res = run_scene(d)
+    dt = time.perf_counter() - t0
+    assert res.present.sum() == 10 * 1000 - sum(int(round(p["appear"] * 10)) for p in d["people"])
+    assert sum(len(fk.people) for fl in res.frames.values() for fk in fl) > 10000
+    assert dt < 20.0, f"simulation took {dt:.1f} s"

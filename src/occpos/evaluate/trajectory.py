@@ -19,6 +19,10 @@ Conventions (all distances Euclidean on the floor, metres; ``gate`` = the distan
   ``IDFN = N_gt - IDTP``, ``IDFP = N_est - IDTP``, ``IDF1 = 2 IDTP / (N_gt + N_est)``, ``IDP = IDTP / N_est``,
   ``IDR = IDTP / N_gt``.
 
+Cross-check (measured here): MOTA, MOTP, IDSW, IDF1, IDP, IDR equal py-motmetrics 1.4.0 (numpy 2.4.6, pandas
+3.1.2, throw-away venv) exactly on the hand cases of the tests and on tracker output of the crossing, walk,
+static and WILDTRACK scenes; motmetrics is not a dependency because it needs pandas (and numeric ids).
+
 Evaluated frames: ``frames=(a, b)`` inclusive, else from the first to the last truth frame; estimates outside
 are ignored; a frame without truth rows contributes only false positives.
 """
