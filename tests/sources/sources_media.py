@@ -10,14 +10,19 @@ import numpy as np
 
 
 def frame_image(i: int, size: tuple[int, int] = (64, 48)) -> np.ndarray:
-    """(H, W, 3) uint8 whose grey level encodes ``i`` (steps of 8, survives JPEG/MJPEG)."""
+    """(H, W, 3) uint8 of one flat colour encoding ``i`` < 1024: blue = (i mod 32) * 8, green = (i // 32) * 8
+    (steps of 8 levels survive JPEG/MJPEG)."""
     w, h = size
-    return np.full((h, w, 3), (i * 8) % 256, np.uint8)
+    image = np.zeros((h, w, 3), np.uint8)
+    image[..., 0] = (i % 32) * 8
+    image[..., 1] = ((i // 32) % 32) * 8
+    return image
 
 
 def decode_index(image: np.ndarray) -> int:
-    """Inverse of :func:`frame_image` (mod 32)."""
-    return int(round(float(image.mean()) / 8.0)) % 32
+    """Inverse of :func:`frame_image` (mod 1024)."""
+    b, g = (int(round(float(image[..., c].mean()) / 8.0)) % 32 for c in (0, 1))
+    return g * 32 + b
 
 
 def write_mjpeg_avi(path: Path, n: int, fps: float = 10.0, size: tuple[int, int] = (64, 48)) -> Path:

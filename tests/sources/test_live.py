@@ -7,6 +7,7 @@ import signal
 import threading
 import time
 
+import numpy as np
 import pytest
 from sources_http import LoopbackHttp
 from sources_media import decode_index, write_mjpeg_avi
@@ -66,16 +67,20 @@ def test_rtsp_frames_arrive_and_survive_a_server_restart(rtsp_server, caplog):
     idx = [i for i, _, _ in c.frames]
     times = [t for _, t, _ in c.frames]
     assert idx == sorted(idx) and len(set(idx)) == len(idx)  # monotonic across the reconnection
-    assert src.stats.dropped == 0
+    assert src.stats.dropped == src.stats.stale > 0  # only the frames buffered at each (re)connection
     assert idx[n_before] == idx[n_before - 1] + 1  # no reset, no hole
     assert all(shape == (240, 320, 3) for _, _, shape in c.frames)
     assert t_open <= times[0] and times[-1] <= time.time() and times == sorted(times)  # wall clock
     gap = times[n_before] - times[n_before - 1]
     assert gap > 0.5  # the outage shows in the timestamps
     assert src.stats.reconnects == 1
-    assert src.stats.gap_s == pytest.approx(gap, abs=0.5)
+    assert src.stats.gap_s == pytest.approx(gap, abs=0.05)
+    # no burst of buffered frames stamped at once after the (re)connections: 15 fps = 67 ms apart
+    for start in (0, n_before):
+        steps = np.diff(times[start:start + 6])
+        assert np.median(steps) > 0.5 / 15, steps
     text = caplog.text
-    assert "stream lost" in text and "reconnected after" in text
+    assert "stream lost" in text and "reconnected (attempt" in text
 
 
 def test_rtsp_stalled_server_is_detected_and_recovered(rtsp_server):
@@ -175,7 +180,8 @@ def test_http_mjpeg_live_stream_reconnects():
                 if len(got) >= 20:
                     break
     assert [i for i, _ in got] == list(range(20))
-    assert [v for _, v in got] == list(range(20))  # no frame lost or repeated across connections
+    values = [v for _, v in got]
+    assert values == sorted(values) and len(set(values)) == 20  # the camera's frames in order, none repeated
     assert src.stats.reconnects >= 2
 
 

@@ -20,7 +20,7 @@ def test_all_frames_in_order_with_timestamps(tmp_path):
         assert (src.size, src.fps, src.frame_count, src.live) == ((64, 48), 8.0, 24, False)
         frames = list(src)
     assert [f.index for f in frames] == list(range(24))
-    assert [decode_index(f.image) for f in frames] == [i % 32 for i in range(24)]
+    assert [decode_index(f.image) for f in frames] == list(range(24))
     assert [f.time for f in frames] == pytest.approx([i / 8.0 for i in range(24)])
     assert all(f.source == "clip.avi" and f.image.shape == (48, 64, 3) and f.image.dtype.name == "uint8"
                for f in frames)

@@ -58,7 +58,10 @@ class SourceStats:
     Attributes:
         read: frames decoded by the capture thread.
         delivered: frames handed to the consumer by the iterator.
-        dropped: frames discarded because the queue was full (live sources only; always 0 for files).
+        dropped: frames decoded but not delivered (live sources only; always 0 for files): discarded because the
+            queue was full, or stale (below).
+        stale: frames dropped right after a live (re)connection because FFmpeg had buffered them while probing
+            the stream (they would carry wrong wall-clock stamps); included in ``dropped``.
         reconnects: successful reconnections of a live stream after it was lost.
         gap_s: total seconds without frames while a live stream was down (last frame before the loss to the
             first frame after the reconnection), summed over all outages.
@@ -68,6 +71,7 @@ class SourceStats:
     read: int = 0
     delivered: int = 0
     dropped: int = 0
+    stale: int = 0
     reconnects: int = 0
     gap_s: float = 0.0
     connected: bool = True

@@ -13,18 +13,21 @@ outage must be visible):
   decodable frame within ``open_timeout`` raises :class:`~occpos.errors.SourceError` (exit 4) at once;
 * after a loss (read failure, or no frame for ``read_timeout`` seconds) the stream is reopened with exponential
   backoff (``reconnect_min`` doubling up to ``reconnect_max`` seconds). Each loss and each reconnection is logged
-  (logger ``occpos.sources``, WARNING) with the gap; ``stats.reconnects`` and ``stats.gap_s`` count them and frame
-  indices keep increasing (the gap shows in ``Frame.time``, not in ``Frame.index``);
+  (logger ``occpos.sources``, WARNING) with the gap; ``stats.reconnects`` and ``stats.gap_s`` (last frame before
+  the loss to the first frame delivered after it) count them, and frame indices keep increasing (the gap shows
+  in ``Frame.time``, not in ``Frame.index``);
 * by default it retries FOREVER (``max_downtime=None``): a safety system should recover when the camera returns,
   and the outage is visible to the consumer through ``stats.connected`` and the missing frames. With
   ``max_downtime`` set, a stream down longer than that ends the iteration with a SourceError (so a supervisor
   can raise an alarm and exit 4); ``reconnect=False`` ends the iteration cleanly at the first loss;
 * a stream whose resolution changes across a reconnection raises SourceError (the calibration no longer holds).
 
-Known limits: a frozen stream (connection open, no data) is noticed after ``read_timeout`` plus FFmpeg's and the
-decoder's delay (~3 s measured with ``read_timeout=1``); the frames FFmpeg buffers while probing a new connection
-(``analyzeduration``, 0.5 s) are decoded in a burst and stamped when decoded, so the first few timestamps after
-each (re)connection are closer together than the capture times were.
+* after each (re)connection the frames FFmpeg buffered while probing the stream (~0.5 s, read back-to-back)
+  are dropped as stale (``stats.stale``, also in ``stats.dropped``) so that every delivered frame's wall-clock
+  stamp is close to its capture time (live policy only; ``live=False`` delivers them).
+
+Known limit: a frozen stream (connection open, no data) is noticed after ``read_timeout`` plus FFmpeg's and the
+decoder's delay (~3 s measured with ``read_timeout=1``).
 """
 
 from __future__ import annotations
@@ -146,9 +149,11 @@ class LiveSource(FrameSource):
             raise SourceError(f"{self.name}: connected but no frame could be decoded within {self.read_timeout:g} s "
                               "(unsupported codec, no video track, or the stream is stalled)")
         self._cap = cap
-        self._pending: np.ndarray | None = self._to_bgr(first)
         self.size = (int(first.shape[1]), int(first.shape[0]))
         self.fps = self._read_fps(cap)
+        self._pending: np.ndarray | None = None
+        self._resume_attempt = 0
+        self._connected(first)
         self._last_frame = time.monotonic()
         self._start()
 
@@ -187,18 +192,49 @@ class LiveSource(FrameSource):
         return cv2.cvtColor(image, cv2.COLOR_GRAY2BGR) if image.ndim == 2 else image
 
     # -- capture thread -----------------------------------------------------------------------------------
+    def _stale(self, t_read: float, first_of_connection: bool) -> bool:
+        """Settling after a (re)connection: is the frame just read one FFmpeg had buffered (to drop)?
+
+        While probing a new stream FFmpeg buffers ``analyzeduration`` (0.5 s) of frames; they are then read
+        back-to-back (measured here: 8 frames at 0 ms intervals on a 15 fps stream, then 66 ms intervals) and
+        would all get nearly the same wall-clock stamp although they were captured 0.5 s apart. Frames read
+        less than half a frame period after the previous one are dropped (counted in stats.dropped and
+        stats.stale) until the first one that had to be waited for, i.e. a live frame; at most 2 s worth.
+        """
+        if not self._settling:
+            return False
+        period = 1.0 / (self.fps or 30.0)
+        interval = t_read - self._prev_read
+        self._prev_read = t_read
+        if (first_of_connection or interval < 0.5 * period) and self._settle_count < 2.0 / period:
+            self._settle_count += 1
+            self.stats.read += 1
+            self.stats.dropped += 1
+            self.stats.stale += 1
+            return True
+        self._settling = False
+        return False
+
+    def _connected(self, image: np.ndarray) -> None:
+        """A (re)connection's first frame: keep it pending and start settling (live policy only)."""
+        self._pending = self._to_bgr(image)
+        self._settling, self._settle_count = self.live, 0
+        self._prev_read = time.monotonic()
+
     def _next(self) -> tuple[np.ndarray, float] | None:
         while not self._stop.is_set():
             if self._cap is None and not self._reconnect():
                 return None
             if self._pending is not None:
                 image, self._pending = self._pending, None
-                self._last_frame = time.monotonic()
-                return image, wall_clock()
+                if self._stale(self._prev_read, True):
+                    continue
+                return self._deliver(image)
             ok, image = self._cap.read()
             if ok and image is not None:
-                self._last_frame = time.monotonic()
-                return self._to_bgr(image), wall_clock()
+                if self._stale(time.monotonic(), False):
+                    continue
+                return self._deliver(self._to_bgr(image))
             self._cap.release()
             self._cap = None
             self.stats.connected = False
@@ -208,6 +244,16 @@ class LiveSource(FrameSource):
                 return None
             log.warning("%s: stream lost after frame %d; reconnecting", self.name, self._index - 1)
         return None
+
+    def _deliver(self, image: np.ndarray) -> tuple[np.ndarray, float]:
+        now = time.monotonic()
+        if self._resume_attempt:
+            gap = now - self._last_frame
+            self.stats.gap_s += gap
+            log.warning("%s: reconnected (attempt %d); %.2f s without frames", self.name, self._resume_attempt, gap)
+            self._resume_attempt = 0
+        self._last_frame = now
+        return image, wall_clock()
 
     def _reconnect(self) -> bool:
         """Reopen with exponential backoff until a frame arrives (True), close() (False) or max_downtime."""
@@ -228,12 +274,11 @@ class LiveSource(FrameSource):
                         raise SourceError(f"{self.name}: resolution changed from {self.size[0]}x{self.size[1]} to "
                                           f"{size[0]}x{size[1]} after reconnecting; the calibration no longer "
                                           "matches")
-                    gap = time.monotonic() - self._last_frame
                     self.stats.reconnects += 1
-                    self.stats.gap_s += gap
                     self.stats.connected = True
-                    log.warning("%s: reconnected after %.2f s without frames (attempt %d)", self.name, gap, attempt)
-                    self._cap, self._pending = cap, self._to_bgr(image)
+                    self._resume_attempt = attempt  # the gap is logged and counted at the first delivered frame
+                    self._cap = cap
+                    self._connected(image)
                     return True
                 cap.release()
             wait = delay
