@@ -136,3 +136,12 @@ def test_agrees_with_motmetrics_when_installed():
     s = mm.metrics.create().compute(acc, metrics=["mota", "idf1", "num_switches", "motp"], name="x").iloc[0]
     assert ours["MOTA"] == pytest.approx(s["mota"]) and ours["IDF1"] == pytest.approx(s["idf1"])
     assert ours["IDSW"] == s["num_switches"] and ours["MOTP"] == pytest.approx(s["motp"])
+
+
+def test_no_estimates_at_all():
+    truth = [T(f, "A", 0.0, 0.0) for f in range(5)]
+    r = evaluate_trajectory([], truth)
+    # every truth a miss: MODA = 1 - 5/5 = 0, recall 0, precision undefined, no errors
+    assert (r["TP"], r["FN"], r["FP"], r["MODA"], r["recall"]) == (0, 5, 0, 0.0, 0.0)
+    assert r["precision"] != r["precision"] and r["mean_error"] != r["mean_error"]
+    assert "precision=nan" in summary_line(r)

@@ -164,5 +164,8 @@ def summary_line(res: dict) -> str:
     def f(v: float) -> str:
         return "nan" if v != v else f"{v:.3f}"
 
-    return (f"summary: visits={s['visits']} missing={s['visits_without_estimate']} mean_error={f(s['mean_error'])}m "
-            f"median_error={f(s['median_error'])}m max_error={f(s['max_error'])}m mean_std={f(s['mean_std'])}m")
+    def m(v: float) -> str:  # metres: the unit only on numbers
+        return "nan" if v != v else f"{v:.3f}m"
+
+    return (f"summary: visits={s['visits']} missing={s['visits_without_estimate']} mean_error={m(s['mean_error'])} "
+            f"median_error={m(s['median_error'])} max_error={m(s['max_error'])} mean_std={m(s['mean_std'])}")

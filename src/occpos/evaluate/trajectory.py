@@ -40,6 +40,8 @@ _FORBID = 1e9  # cost of a pair beyond the gate (finite for linear_sum_assignmen
 
 
 def _groups(frames: np.ndarray) -> dict[int, np.ndarray]:
+    if len(frames) == 0:
+        return {}
     order = np.argsort(frames, kind="stable")
     f = frames[order]
     uniq, start = np.unique(f, return_index=True)
@@ -208,7 +210,10 @@ def summary_line(res: dict) -> str:
     def f(v: float) -> str:
         return "nan" if v != v else f"{v:.3f}"
 
+    def m(v: float) -> str:  # metres: the unit only on numbers
+        return "nan" if v != v else f"{v:.3f}m"
+
     return (f"summary: MODA={f(res['MODA'])} MODP={f(res['MODP'])} precision={f(res['precision'])} "
-            f"recall={f(res['recall'])} mean_error={f(res['mean_error'])}m median_error={f(res['median_error'])}m "
-            f"p90_error={f(res['p90_error'])}m max_error={f(res['max_error'])}m MOTA={f(res['MOTA'])} "
+            f"recall={f(res['recall'])} mean_error={m(res['mean_error'])} median_error={m(res['median_error'])} "
+            f"p90_error={m(res['p90_error'])} max_error={m(res['max_error'])} MOTA={f(res['MOTA'])} "
             f"IDF1={f(res['IDF1'])} IDSW={res['IDSW']} gate={res['gate']:g}m")
