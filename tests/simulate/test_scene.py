@@ -74,3 +74,12 @@ def test_camera_file_relative_to_scene(tmp_path):
     (tmp_path / "s.yaml").write_text(yaml.safe_dump(d))
     sc = load_scene(tmp_path / "s.yaml")
     assert sc.cameras[0].name == "renamed"
+
+
+def test_step_kinds():
+    d = base(people=[{"id": 1, "start": [0, 0], "path": [{"pause": 2.0, "turn": 90}, {"turn": 45, "duration": 1},
+                                                       {"to": [1, 0], "stride": 0.9}]}])
+    steps = parse_scene(d, "s.yaml", Path(".")).people[0].steps
+    assert [s.kind for s in steps] == ["pause", "turn", "to"]
+    assert steps[0].duration == 2.0 and abs(steps[0].turn - 3.14159265 / 2) < 1e-6
+    assert steps[2].stride == 0.9

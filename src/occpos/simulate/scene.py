@@ -191,12 +191,10 @@ def _camera(d: Any, where: str, base: Path) -> tuple[Camera, float]:
 def _step(d: Any, where: str, landmarks: dict[str, np.ndarray]) -> Step:
     if not isinstance(d, dict):
         raise InputError(f"{where}: expected a mapping such as {{to: [x, y]}}, got {d!r}")
-    kinds = [k for k in ("to", "visit", "turn", "pause") if k in d]
+    kinds = [k for k in ("to", "visit", "pause", "turn") if k in d]   # {pause, turn} = a pause with a turn
     if not kinds:
         raise InputError(f"{where}: a step needs one of to, visit, pause, turn")
     kind = kinds[0]
-    if kind == "pause" and "turn" in d:
-        kind = "pause"
     _keys(d, _STEP_KEYS[kind], where)
     speed = None if d.get("speed") is None else _num(d["speed"], f"{where}.speed", 0.0, strict_lo=True)
     if kind == "to":
