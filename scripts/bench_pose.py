@@ -11,8 +11,10 @@ For each input size, without and with the automatic ROI of the PETS tracking are
 The ROI: the floor area spanned by the annotated tracking-area people (their derived foot points, padded by
 0.5 m) through ``calib/pets2009_view001.yaml``, with ``auto_roi`` (people up to 2.2 m tall, 16 px margin).
 
-    python scripts/bench_pose.py                      # all frames / 8, sizes 640x480 960x736 1280x960
-    python scripts/bench_pose.py --step 1 --sizes 1280x960 --threads 2
+    python scripts/bench_pose.py                      # every 8th frame, 640x480 960x736 1280x960 (+ int8 at 1280)
+    python scripts/bench_pose.py --step 1 --sizes 1280x960 --models yolo11n-pose --threads 2
+
+All configurations run on each frame in turn, so that a varying machine load affects them alike.
 
 The machine is shared: the load average before and after is printed with the table; timings are wall-clock.
 """
@@ -107,10 +109,14 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2, help="onnxruntime intra-op threads")
     ap.add_argument("--roi", choices=("both", "off", "on"), default="both", help="with/without the auto ROI")
     ap.add_argument("--conf", type=float, default=0.25, help="person score threshold")
+    ap.add_argument("--models", default="yolo11n-pose,yolo11n-pose-int8",
+                    help="comma-separated models (bundled names or paths); models after the first run only at the "
+                         "largest size")
     ap.add_argument("--json", type=Path, default=None, help="also write the rows as JSON here")
     args = ap.parse_args()
 
     from occpos.camera.model import Camera
+    from occpos.pose.letterbox import plan_letterbox
     from occpos.pose.model import PoseModel, parse_imgsz
     from occpos.pose.roi import auto_roi
 
@@ -125,53 +131,59 @@ def main() -> None:
     load0 = os.getloadavg()
     print(f"PETS S2.L1 View_001 768x576, {len(frames)} frames (every {args.step}th), {n_gt} annotated people "
           f"(tracking area); auto ROI {roi} px = {100 * (roi[2] - roi[0]) * (roi[3] - roi[1]) / (768 * 576):.0f} % "
-          f"of the frame, from floor area {tuple(round(v, 2) for v in area)} m; {os.cpu_count()} CPUs, "
+          f"of the frame, from floor area {tuple(round(float(v), 2) for v in area)} m; {os.cpu_count()} CPUs, "
           f"{args.threads} onnxruntime threads; load average {load0[0]:.2f}", flush=True)
-    hdr = (f"{'input':>9} {'roi':>4} {'net in':>9} {'decode':>7} {'pre':>6} {'infer':>7} {'post':>6} {'total':>7} "
-           f"{'fps':>6} {'recall':>7} {'det/fr':>6}")
+    hdr = (f"{'model':>18} {'input':>9} {'roi':>4} {'net in':>9} {'decode':>7} {'pre':>6} {'infer':>7} {'post':>6} "
+           f"{'total':>7} {'fps':>6} {'recall':>7} {'det/fr':>6}")
+    # Every configuration runs on each frame in turn (interleaved), so all see the same machine load.
+    configs = []
+    for name in args.models.split(","):
+        for size in [parse_imgsz(s) for s in args.sizes.split(",")]:
+            if name != args.models.split(",")[0] and size != parse_imgsz(args.sizes.split(",")[-1]):
+                continue  # other models only at the largest size
+            model = PoseModel(name, imgsz=size, conf=args.conf, intra_op_threads=args.threads)
+            for use_roi in {"both": (False, True), "off": (False,), "on": (True,)}[args.roi]:
+                configs.append({"name": name, "model": model, "size": size, "roi": roi if use_roi else None,
+                                "t": np.zeros(3), "hit": 0, "dets": 0})
+    first = next(iter(frames.values()))
+    h, w = first.shape[:2]
+    for c in configs:
+        c["model"](first, c["roi"])  # warm-up (session allocations)
+        m, r = c["model"], c["roi"]
+        lb = (plan_letterbox((r[2] - r[0], r[3] - r[1]), m.imgsz, m.stride, scale=m.full_frame_scale((w, h)))
+              if r else plan_letterbox((w, h), m.imgsz, m.stride, auto=m.rect))
+        c["net_in"] = lb.input_size
+    for n, (i, img) in enumerate(frames.items()):
+        for c in configs:
+            people = c["model"](img, c["roi"])
+            lt = c["model"].last_timing
+            c["t"] += (lt["preprocess"], lt["inference"], lt["postprocess"])
+            boxes = np.array([p.bbox for p in people]).reshape(-1, 4)
+            c["hit"] += matched(gt.get(i, np.zeros((0, 4))), boxes)
+            c["dets"] += len(people)
+        if (n + 1) % 20 == 0:
+            print(f"  ... {n + 1}/{len(frames)} frames", file=sys.stderr, flush=True)
     print(hdr + "\n" + "-" * len(hdr), flush=True)
     rows = []
-    for size in [parse_imgsz(s) for s in args.sizes.split(",")]:
-        model = PoseModel(imgsz=size, conf=args.conf, intra_op_threads=args.threads)
-        for use_roi in {"both": (False, True), "off": (False,), "on": (True,)}[args.roi]:
-            region = roi if use_roi else None
-            first = next(iter(frames.values()))
-            model(first, region)  # warm-up (session allocations)
-            net_in = None
-            t = np.zeros(3)
-            hit = dets = 0
-            for i, img in frames.items():
-                people = model(img, region)
-                lt = model.last_timing
-                t += (lt["preprocess"], lt["inference"], lt["postprocess"])
-                boxes = np.array([p.bbox for p in people]).reshape(-1, 4)
-                hit += matched(gt.get(i, np.zeros((0, 4))), boxes)
-                dets += len(people)
-            if net_in is None:
-                from occpos.pose.letterbox import plan_letterbox
-
-                h, w = first.shape[:2]
-                if region:
-                    lb = plan_letterbox((region[2] - region[0], region[3] - region[1]), model.imgsz,
-                                        model.stride, scale=model.full_frame_scale((w, h)))
-                else:
-                    lb = plan_letterbox((w, h), model.imgsz, model.stride, auto=model.rect)
-                net_in = lb.input_size
-            ms = 1000 * t / len(frames)
-            total = 1000 * t_decode + ms.sum()
-            row = {"input": f"{size[0]}x{size[1]}", "roi": bool(region), "net_input": f"{net_in[0]}x{net_in[1]}",
-                   "decode_ms": 1000 * t_decode, "pre_ms": ms[0], "infer_ms": ms[1], "post_ms": ms[2],
-                   "total_ms": total, "fps": 1000 / total, "recall": hit / max(n_gt, 1),
-                   "detections_per_frame": dets / len(frames), "frames": len(frames), "threads": args.threads}
-            rows.append(row)
-            print(f"{row['input']:>9} {'yes' if region else 'no':>4} {row['net_input']:>9} {row['decode_ms']:7.1f} "
-                  f"{ms[0]:6.1f} {ms[1]:7.1f} {ms[2]:6.1f} {total:7.1f} {row['fps']:6.1f} "
-                  f"{100 * row['recall']:6.1f}% {row['detections_per_frame']:6.2f}", flush=True)
+    for c in configs:
+        ms = 1000 * c["t"] / len(frames)
+        total = 1000 * t_decode + ms.sum()
+        size, net_in = c["size"], c["net_in"]
+        row = {"model": c["name"], "input": f"{size[0]}x{size[1]}", "roi": bool(c["roi"]),
+               "net_input": f"{net_in[0]}x{net_in[1]}", "decode_ms": 1000 * t_decode, "pre_ms": ms[0],
+               "infer_ms": ms[1], "post_ms": ms[2], "total_ms": total, "fps": 1000 / total,
+               "recall": c["hit"] / max(n_gt, 1), "detections_per_frame": c["dets"] / len(frames),
+               "frames": len(frames), "threads": args.threads}
+        rows.append(row)
+        print(f"{row['model']:>18} {row['input']:>9} {'yes' if c['roi'] else 'no':>4} {row['net_input']:>9} "
+              f"{row['decode_ms']:7.1f} {ms[0]:6.1f} {ms[1]:7.1f} {ms[2]:6.1f} {total:7.1f} {row['fps']:6.1f} "
+              f"{100 * row['recall']:6.1f}% {row['detections_per_frame']:6.2f}", flush=True)
     load1 = os.getloadavg()
     print(f"(ms per frame; load average at the end {load1[0]:.2f}; other jobs share these CPUs)")
     if args.json:
-        args.json.write_text(json.dumps({"roi": roi, "floor_area": area, "load_avg": [load0[0], load1[0]],
-                                         "rows": rows}, indent=2) + "\n")
+        summary = {"roi": roi, "floor_area": [float(v) for v in area], "load_avg": [load0[0], load1[0]],
+                   "rows": rows}
+        args.json.write_text(json.dumps(summary, indent=2) + "\n")
 
 
 if __name__ == "__main__":

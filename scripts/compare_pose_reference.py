@@ -110,6 +110,7 @@ def main() -> None:
     ap.add_argument("--freeze", action="store_true", help=f"write {FIXTURE.relative_to(REPO)}")
     ap.add_argument("--conf", type=float, default=0.25)
     ap.add_argument("--iou", type=float, default=0.6)
+    ap.add_argument("--model", default=None, help="our ONNX model (path or bundled name; default yolo11n-pose)")
     ap.add_argument("--nms-model", type=Path, default=None,
                     help="also compare an NMS-in-graph export (export_pose_model.py --nms-out) with the grid one")
     args = ap.parse_args()
@@ -133,14 +134,15 @@ def main() -> None:
 
     cases = [((1280, 960), False), ((1280, 960), True), ((640, 480), False), ((960, 736), True)]
     print(f"reference: ultralytics {metadata.version('ultralytics')} torch {metadata.version('torch')} on "
-          f"{pt.name}; ours: PoseModel (onnxruntime {metadata.version('onnxruntime')}) on the bundled ONNX; "
+          f"{pt.name}; ours: PoseModel (onnxruntime {metadata.version('onnxruntime')}) on "
+          f"{PoseModel(args.model).path.name}; "
           f"conf {args.conf} iou {args.iou}")
     print(f"{'imgsz':>9} {'rect':>5} {'image':>16} {'ref':>4} {'ours':>4} {'match':>5} {'only_ref':>8} "
           f"{'only_ours':>9} {'kp_med':>7} {'kp_max':>7} {'vis_med':>7} {'vis_max':>7} {'dscore':>7}")
     totals: dict[tuple, list] = {}
     frozen = []
     for imgsz, rect in cases:
-        model = PoseModel(imgsz=imgsz, conf=args.conf, iou=args.iou, rect=rect)
+        model = PoseModel(args.model, imgsz=imgsz, conf=args.conf, iou=args.iou, rect=rect)
         for name, img in images.items():
             ref, our = reference(yolo, img, imgsz, rect, args.conf, args.iou), ours(model, img)
             c = compare(ref, our)
@@ -174,7 +176,7 @@ def main() -> None:
               f"{sum(c['ref'] for c in cs)}, nms {sum(c['ours'] for c in cs)}, matched "
               f"{sum(c['matched'] for c in cs)}; keypoint distance median {np.median(a):.4f} px, max {a.max():.4f}")
 
-    if args.freeze:
+    if args.freeze and not args.model:
         FIXTURE.parent.mkdir(parents=True, exist_ok=True)
         data = {"what": "Ultralytics predictor output (reference) on PETS 2009 S2.L1 View_001 frames",
                 "made_by": "scripts/compare_pose_reference.py --freeze",

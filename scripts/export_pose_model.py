@@ -12,6 +12,12 @@ downloads nothing, copies the result to ``src/occpos/data/yolo11n-pose.onnx`` an
 ``src/occpos/data/yolo11n-pose.json`` (sha256 of the .onnx and of the source .pt, exporter versions, source wheel
 and version, licence). ``--nms-out PATH`` additionally exports an end-to-end variant with NMS in the graph
 (``nms=True``, layout (1, 300, 57)) for decoder checks; it is not shipped.
+
+``--int8`` instead quantizes the existing fp32 file to ``yolo11n-pose-int8.onnx`` (onnxruntime static QDQ,
+per-channel int8 weights, uint8 activations, MinMax calibration on ``--calib-frames`` frames of
+``--calib-video`` letterboxed to ``--calib-imgsz``; the head's decode ops (/model.23/ non-Conv nodes: DFL,
+sigmoids, stride scaling) stay float so box and keypoint coordinates keep full precision). Needs onnxruntime in
+the venv. Its manifest records the calibration and the fp32 file it came from.
 """
 
 from __future__ import annotations
@@ -26,6 +32,8 @@ import tempfile
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
+
+import numpy as np
 
 os.environ.setdefault("YOLO_OFFLINE", "1")  # Ultralytics: no hub/asset downloads
 
@@ -82,12 +90,94 @@ def version(name: str) -> str | None:
         return None
 
 
+def quantize_int8(fp32: Path, out: Path, video: Path, n_frames: int, imgsz: tuple[int, int]) -> dict:
+    """Static int8 QDQ quantization of ``fp32`` -> ``out``; returns the quantization record for the manifest."""
+    import cv2
+    import onnx
+    import onnxruntime
+    from onnxruntime.quantization import (
+        CalibrationDataReader,
+        CalibrationMethod,
+        QuantFormat,
+        QuantType,
+        quantize_static,
+    )
+    from onnxruntime.quantization.shape_inference import quant_pre_process
+
+    sys.path.insert(0, str(REPO / "src"))
+    from occpos.pose.letterbox import letterbox
+
+    cap = cv2.VideoCapture(str(video))
+    total = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    if total <= 0:
+        sys.exit(f"{video}: cannot read the calibration video")
+    # odd frame numbers spread over the video (the benchmarks evaluate on multiples of 4: disjoint frames)
+    want = sorted({int(i) | 1 for i in np.linspace(0, total - 2, n_frames)})
+    frames, i = [], 0
+    while len(frames) < len(want):
+        ok, img = cap.read()
+        if not ok:
+            break
+        if i in want:
+            frames.append(img)
+        i += 1
+    cap.release()
+
+    class Reader(CalibrationDataReader):
+        def __init__(self) -> None:
+            self.it = iter(frames)
+
+        def get_next(self) -> dict | None:
+            img = next(self.it, None)
+            return None if img is None else {"images": letterbox(img, imgsz, 32, auto=True)[0]}
+
+    with tempfile.TemporaryDirectory() as tmp:
+        pre = Path(tmp) / "pre.onnx"
+        quant_pre_process(str(fp32), str(pre), skip_symbolic_shape=True)
+        graph = onnx.load(str(pre)).graph
+        exclude = [n.name for n in graph.node if n.name.startswith("/model.23/") and n.op_type != "Conv"]
+        quantize_static(str(pre), str(out.with_suffix(".onnx.tmp")), Reader(), quant_format=QuantFormat.QDQ,
+                        per_channel=True, activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
+                        nodes_to_exclude=exclude, calibrate_method=CalibrationMethod.MinMax)
+    out.with_suffix(".onnx.tmp").replace(out)
+    return {"tool": f"onnxruntime {onnxruntime.__version__} quantize_static", "format": "QDQ",
+            "weights": "int8 per-channel", "activations": "uint8", "calibration": "MinMax",
+            "calibration_data": f"{len(frames)} frames of {video.name} (frame numbers {want}), letterboxed to "
+                                f"{imgsz[0]}x{imgsz[1]} (rect)",
+            "kept_float": f"{len(exclude)} non-Conv nodes of the head /model.23/"}
+
+
+def write_int8(args: argparse.Namespace) -> None:
+    fp32 = args.out
+    man = json.loads(fp32.with_suffix(".json").read_text())
+    if man["sha256"] != sha256(fp32):
+        sys.exit(f"{fp32} does not match its manifest; re-export it first")
+    out = fp32.with_name(f"{MODEL_NAME}-int8.onnx")
+    q = quantize_int8(fp32, out, args.calib_video, args.calib_frames, (args.calib_imgsz, args.calib_imgsz * 3 // 4))
+    man.update({"file": out.name, "sha256": sha256(out), "bytes": out.stat().st_size,
+                "model": f"{MODEL_NAME} int8", "derived_from": {"file": fp32.name, "sha256": man["sha256"]},
+                "quantization": q, "exported_at": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")})
+    man["input"]["layout"] = "NCHW float32 RGB /255 (quantized inside the graph)"
+    tmp = out.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(man, indent=2) + "\n")
+    tmp.replace(out.with_suffix(".json"))
+    print(f"wrote {out} ({man['bytes']} bytes, sha256 {man['sha256']}) and {out.with_suffix('.json')}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", type=Path, default=DATA / f"{MODEL_NAME}.onnx", help="ONNX file to write")
     ap.add_argument("--imgsz", type=int, default=640, help="nominal export size in px (input stays dynamic)")
     ap.add_argument("--nms-out", type=Path, default=None, help="also export an NMS-in-graph variant here")
+    ap.add_argument("--int8", action="store_true", help="quantize the existing --out file to int8 instead")
+    ap.add_argument("--calib-video", type=Path,
+                    default=REPO.parent / "shared" / "data" / "pets2009-s2l1" / "video" / "vtest.avi")
+    ap.add_argument("--calib-frames", type=int, default=24, help="calibration frames for --int8")
+    ap.add_argument("--calib-imgsz", type=int, default=1280, help="calibration input width in px for --int8")
     args = ap.parse_args()
+    if args.int8:
+        write_int8(args)
+        return
 
     pt = find_weights()
     with tempfile.TemporaryDirectory() as tmp:

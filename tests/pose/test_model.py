@@ -54,6 +54,40 @@ def test_bundled_model_matches_manifest():
     assert (path.parent / man["license_file"]).is_file()
 
 
+def test_bundled_int8_model_is_derived_from_the_fp32_one():
+    from occpos.pose.manifest import DATA_DIR, bundled_models, resolve_model_path
+
+    assert {"yolo11n-pose", "yolo11n-pose-int8"} <= set(bundled_models())
+    path = resolve_model_path("yolo11n-pose-int8")
+    assert path == DATA_DIR / "yolo11n-pose-int8.onnx"
+    man = read_manifest(path)
+    assert sha256_file(path) == man["sha256"] and man["license"] == "AGPL-3.0"
+    assert man["derived_from"]["sha256"] == sha256_file(default_model_path())
+    assert resolve_model_path(None) == resolve_model_path("") == default_model_path()
+    assert resolve_model_path("other/x.onnx") == Path("other/x.onnx")
+
+
+def test_int8_model_finds_the_reference_people(pets_frames):
+    """The int8 variant is approximate: same people, keypoints within ~1 px median of the reference (measured
+    0.72-0.88 px per frame on these frames)."""
+    ref = json.loads(FIXTURE.read_text())
+    m = PoseModel("yolo11n-pose-int8", imgsz=(1280, 960), rect=False, conf=ref["conf"], iou=ref["iou"])
+    assert m.layout.kind == "grid"
+    dists = []
+    for f in ref["frames"][:2]:
+        people = m(pets_frames[f["frame"]]) if not f["crop"] else None
+        if people is None:
+            continue
+        assert len(people) == len(f["boxes"])
+        for box, kp in zip(f["boxes"], f["keypoints"], strict=True):
+            best = max(people, key=lambda p: _iou(p.bbox, np.array(box)))
+            assert _iou(best.bbox, np.array(box)) > 0.85
+            kp = np.array(kp)
+            vis = kp[:, 2] > 0.5
+            dists.append(np.hypot(*(best.keypoints[vis, :2] - kp[vis, :2]).T))
+    assert dists and np.median(np.concatenate(dists)) < 1.5
+
+
 def test_info_reports_layout_licence_and_provider():
     m = PoseModel(imgsz=(640, 480))
     d = m.info()

@@ -26,8 +26,8 @@ def pose(
                                  "or rtsp:// / http:// URL."),
     output: Path = typer.Option(..., "-o", "--output", help="Keypoints JSONL to write (occpos keypoints v1), "
                                 "one flushed line per frame."),
-    model: Path = typer.Option(None, "--model", help="ONNX pose model file (default: the bundled yolo11n-pose, "
-                               "AGPL-3.0)."),
+    model: Path = typer.Option(None, "--model", help="ONNX pose model file, or a bundled model name: "
+                               "yolo11n-pose (default, AGPL-3.0) or yolo11n-pose-int8 (faster, approximate)."),
     imgsz: str = typer.Option(None, "--imgsz", help="Network input W[xH] in pixels, multiples of 32; W alone "
                               "means WxW (with rect padding: W is the long side) (default 1280x960)."),
     roi: str = typer.Option(None, "--roi", help="Region of interest x0,y0,x1,y1 in original-image pixels."),
@@ -122,7 +122,8 @@ def pose(
 
 @model_app.command("info")
 def info(
-    model: Path = typer.Option(None, "--model", help="ONNX pose model file (default: the bundled one)."),
+    model: Path = typer.Option(None, "--model", help="ONNX pose model file or bundled model name (default: "
+                               "yolo11n-pose)."),
     as_json: bool = typer.Option(False, "--json", help="Print the information as JSON."),
 ) -> None:
     """Print a pose model's inputs, outputs (shapes in pixels/anchors), metadata, layout, licence and sha256."""

@@ -15,6 +15,27 @@ def default_model_path() -> Path:
     return DATA_DIR / DEFAULT_MODEL
 
 
+def resolve_model_path(model: str | Path | None) -> Path:
+    """A model file path, or the name of a bundled model ('yolo11n-pose', 'yolo11n-pose-int8') -> its path.
+
+    None or '' gives the default bundled model. A bare name (no folder, no .onnx) that names a bundled file
+    resolves to it; anything else is taken as a path as given.
+    """
+    if model is None or str(model) == "":
+        return default_model_path()
+    p = Path(model)
+    if p.suffix != ".onnx" and p.parent == Path(".") and not p.exists():
+        bundled = DATA_DIR / f"{p.name}.onnx"
+        if bundled.is_file():
+            return bundled
+    return p
+
+
+def bundled_models() -> list[str]:
+    """Names of the ONNX models shipped in ``occpos/data/``."""
+    return sorted(p.stem for p in DATA_DIR.glob("*.onnx"))
+
+
 def sha256_file(path: str | Path) -> str:
     """Hex sha256 of a file, read in 1 MiB chunks."""
     h = hashlib.sha256()

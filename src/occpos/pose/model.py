@@ -25,7 +25,14 @@ from occpos.errors import InputError
 from occpos.pose.decode import MAX_DET, OutputLayout, decode, detect_layout, parse_metadata
 from occpos.pose.keypoints import FrameKeypoints, Person
 from occpos.pose.letterbox import apply_letterbox, plan_letterbox
-from occpos.pose.manifest import default_model_path, read_manifest, sha256_file
+from occpos.pose.manifest import (
+    DATA_DIR,
+    bundled_models,
+    default_model_path,
+    read_manifest,
+    resolve_model_path,
+    sha256_file,
+)
 from occpos.pose.schema import NUM_KEYPOINTS
 
 if TYPE_CHECKING:
@@ -60,7 +67,8 @@ class PoseModel:
     """A YOLO-pose ONNX model on onnxruntime.
 
     Args:
-        path: ONNX file; None or '' = the bundled model (:func:`default_model_path`).
+        path: ONNX file, or the name of a bundled model ('yolo11n-pose', 'yolo11n-pose-int8'); None or '' =
+            the default bundled model (:func:`default_model_path`).
         imgsz: (W, H) network input in pixels for a whole frame, multiples of the model stride.
         conf: minimum person score kept (strictly greater, as Ultralytics).
         iou: NMS IoU threshold (grid layout only; NMS-layout models did NMS inside).
@@ -82,9 +90,10 @@ class PoseModel:
                  providers: list[str] | None = None) -> None:
         import onnxruntime as ort
 
-        self.path = Path(path) if path else default_model_path()
+        self.path = resolve_model_path(path)
         if not self.path.is_file():
-            raise InputError(f"{self.path}: pose model file not found")
+            raise InputError(f"{self.path}: pose model file not found (bundled models: "
+                             f"{', '.join(bundled_models())})")
         for name, v in (("conf", conf), ("iou", iou), ("keypoint_conf", keypoint_conf)):
             if not 0.0 <= float(v) <= 1.0:
                 raise InputError(f"pose {name}: expected a value in [0, 1], got {v}")
@@ -222,7 +231,7 @@ class PoseModel:
             "license": lic,
             "license_file": str(self.path.parent / manifest["license_file"])
             if manifest and manifest.get("license_file") else None,
-            "bundled": self.path.resolve() == default_model_path().resolve(),
+            "bundled": self.path.resolve().parent == DATA_DIR.resolve(),
             "providers": list(self.providers),
             "threads": {"intra_op": self.threads[0], "inter_op": self.threads[1]},
             "inputs": [{"name": i.name, "shape": list(i.shape), "type": i.type} for i in self.session.get_inputs()],
