@@ -88,11 +88,11 @@ def test_complete_waits_for_every_live_camera():
     sync.add_camera("b")
     sync.push(msg("a", 0, 0.0))
     sync.push(msg("a", 1, 0.1))
-    assert not sync.complete()           # b has sent nothing past the window
+    assert not sync.complete()           # b has sent nothing in or past the window yet
     assert sync.complete(live={"a"})     # b declared stale: no waiting
-    sync.push(msg("b", 0, 0.01))
+    sync.push(msg("b", 0, -0.2))         # older than the window: b may still send one inside it
     assert not sync.complete()
-    sync.push(msg("b", 1, 0.11))
+    sync.push(msg("b", 1, 0.01))         # inside: on an ordered stream b's oldest in-window message is here
     assert sync.complete()
 
 

@@ -3,8 +3,8 @@ synchronise (Algorithm 1) -> cluster -> fuse -> track.
 
 Feed :class:`CameraMessage` objects with :meth:`FusionEngine.push` (any order, any camera), call
 :meth:`FusionEngine.poll` with the wall clock to get the fused frames whose window is closed, and
-:meth:`FusionEngine.flush` at the end. A window is closed as soon as every live camera has a message past it
-(so offline and live runs on the same data give the same windows and the same output), or when
+:meth:`FusionEngine.flush` at the end. A window is closed as soon as every live camera has a message
+(in or past it: so offline and live runs on the same data give the same windows and output), or when
 ``fuse.max_latency`` seconds of wall clock have passed since some camera moved past it (a late camera does not
 stall the others). A camera silent for ``mqtt.camera_timeout`` seconds is reported stale and not waited for.
 """

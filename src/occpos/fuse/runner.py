@@ -78,7 +78,8 @@ class FusedOutput:
 
 # ---------------------------------------------------------------------- offline inputs
 def track_dir_messages(folder: Path) -> tuple[str, Camera | None, Iterator[CameraMessage]]:
-    """Per-frame messages from an ``occpos track`` output folder (positions.csv, camera file if present).
+    """Per-frame messages from an ``occpos track`` output folder (positions.csv; the camera from camera.yaml in
+    the folder or from the file named in its summary.json; else the folder name is the camera id).
 
     Coasting (predicted) rows are not measurements and are left out; keypoints are not available, so a
     ``fuse.joint`` run falls back to the weighted mean for these cameras.
@@ -96,6 +97,17 @@ def track_dir_messages(folder: Path) -> tuple[str, Camera | None, Iterator[Camer
             camera = Camera.load(folder / name)
             break
     cam_name = camera.name if camera is not None else folder.name
+    summary = folder / "summary.json"
+    if camera is None and summary.is_file():  # `occpos track` records its camera file and name there
+        try:
+            info = json.loads(summary.read_text()).get("camera") or {}
+        except (OSError, json.JSONDecodeError, AttributeError):
+            info = {}
+        if isinstance(info, dict):
+            cam_name = str(info.get("name") or cam_name)
+            if info.get("file") and Path(info["file"]).is_file():
+                camera = Camera.load(info["file"])
+                cam_name = camera.name
     rows = read_positions(csv_path)
 
     def gen() -> Iterator[CameraMessage]:

@@ -17,8 +17,8 @@ row 20 literally.
 
 When to run a step is a policy of the caller. The seed runs it every ``eps`` of wall clock (row 21), which drops
 any message later than about a window: :meth:`complete` supports the policy used by occpos instead (run the
-step as soon as every live camera has a message past the window, i.e. nothing more can arrive for it on an
-ordered stream; the aggregator adds a wall-clock latency bound). Both policies are measured in
+step as soon as every live camera has a message in or past the window, i.e. nothing more it would take can
+arrive on an ordered stream; the aggregator adds a wall-clock latency bound). Both policies are measured in
 ``scripts/bench_sync.py``. An empty window is skipped by jumping ``t_global`` to the oldest queued message
 (equivalent to the seed's repeated empty iterations, minus the empty macro-messages).
 """
@@ -150,18 +150,18 @@ class TimeSync:
         return True
 
     def complete(self, live: set[str] | None = None) -> bool:
-        """True when every camera in ``live`` (default: all known) has a queued message past the window.
+        """True when every camera in ``live`` (default: all known) has a queued message in or past the window.
 
-        On an ordered stream no further message can then fall in the current window, so a step now gives the
-        same macro-message as a step after all data has arrived.
+        On a time-ordered stream, the oldest message a camera has in the window has then arrived (or it has none
+        there), so a step now gives the same macro-message as a step after all data has arrived.
         """
         if not self._ensure_start():
             return False
-        hi = self.t_global + self.eps
+        lo = self.t_global - self.eps
         cams = self.queues.keys() if live is None else live
         for cam in cams:
             q = self.queues.get(cam)
-            if not q or q[-1][0] <= hi:
+            if not q or q[-1][0] < lo:
                 return False
         return True
 
