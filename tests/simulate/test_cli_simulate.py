@@ -28,7 +28,7 @@ def test_simulate_shipped_scene(name, tmp_path, capsys):
         assert (out / "landmarks.csv").exists()
     # the written scene copy reproduces the run from OUTDIR
     again = tmp_path / "again"
-    assert main(["simulate", str(out / "scene.yaml"), "-o", str(again), "--frames", "30"]) == 0
+    assert main(["simulate", str(out / "scene.yaml"), "-o", str(again)]) == 0   # seed and frames in the copy
     for c in cams:
         assert (again / f"{c}.jsonl").read_bytes() == (out / f"{c}.jsonl").read_bytes()
 

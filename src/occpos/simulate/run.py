@@ -257,6 +257,8 @@ def _scene_copy(sc: Scene, seed: int) -> dict[str, Any]:
     d["cameras"] = [{"file": f"{c.name}.yaml", **({"time_offset": sc.time_offsets[c.name]}
                                                    if sc.time_offsets.get(c.name) else {})} for c in sc.cameras]
     d["seed"] = seed
+    d.pop("duration", None)
+    d["frames"] = sc.n_frames      # what was simulated (after any --frames cut)
     d.setdefault("name", sc.name)
     return d
 
