@@ -63,6 +63,29 @@ def oks(track_kps: np.ndarray, det_kps: np.ndarray) -> np.ndarray:
     return out
 
 
+def keypoint_boxes(kps: np.ndarray) -> np.ndarray:
+    """(N, 17, 3) keypoints -> (N, 4) boxes [x0, y0, x1, y1] px of the detected keypoints (NaN when none)."""
+    v = kps[:, :, 2] >= _MIN_CONF
+    lo = np.min(np.where(v[..., None], kps[:, :, :2], np.inf), axis=1)
+    hi = np.max(np.where(v[..., None], kps[:, :, :2], -np.inf), axis=1)
+    box = np.c_[lo, hi]
+    box[~v.any(axis=1)] = np.nan
+    return box
+
+
+def keypoint_box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(T, 17, 3) and (D, 17, 3) keypoints -> (T, D) IoU of their keypoint boxes (0 where undefined)."""
+    A, B = keypoint_boxes(a), keypoint_boxes(b)
+    w = np.minimum(A[:, None, 2], B[None, :, 2]) - np.maximum(A[:, None, 0], B[None, :, 0])
+    h = np.minimum(A[:, None, 3], B[None, :, 3]) - np.maximum(A[:, None, 1], B[None, :, 1])
+    inter = np.clip(w, 0, None) * np.clip(h, 0, None)
+    area = lambda X: (X[:, 2] - X[:, 0]) * (X[:, 3] - X[:, 1])  # noqa: E731
+    union = area(A)[:, None] + area(B)[None, :] - inter
+    with np.errstate(invalid="ignore", divide="ignore"):
+        iou = inter / union
+    return np.nan_to_num(iou, nan=0.0)
+
+
 def gated_cost(d2: np.ndarray, dist: np.ndarray, img_cost: np.ndarray | None, gate_chi: float,
                gate_metres: float, image_weight: float) -> tuple[np.ndarray, np.ndarray]:
     """Combine the cues: (T, D) squared Mahalanobis, (T, D) Euclidean m, optional (T, D) image cost in [0, 1]

@@ -1,10 +1,11 @@
 """Per-frame track pipeline: keypoints of one camera frame -> floor estimates -> tracker rows.
 
-For each frame: every person is estimated with the population default height (``height.default``) and its
-height measured where the estimator can (fully visible, upright); the tracker associates the estimates with its
-tracks and, for a detection matched to a track whose height is known and differs, calls back to re-estimate
-that person with the track's own height before the Kalman update. Nothing is estimated twice when the height
-did not change. Height-independent methods ('box') never re-estimate.
+For each frame: every person is estimated with the height of the track its keypoints match in the previous
+frame (OKS, :meth:`Tracker.height_hints`) or else the population default (``height.default``), and its height
+measured where the estimator can (fully visible, upright); the tracker associates the estimates with its tracks
+and, only for a detection matched to a track whose known height differs from the one used, calls back to
+re-estimate that person with the track's own height before the Kalman update. So nothing is estimated twice
+when the height did not change. Height-independent methods ('box') never re-estimate.
 """
 
 from __future__ import annotations
@@ -105,8 +106,10 @@ class TrackPipeline:
         h0, s0 = self.cfg.height.default, self.cfg.height.default_sigma
         estimates: list[PersonEstimate] = []
         index: list[int] = []
+        hints = (self.tracker.height_hints(fk.keypoint_array(), (h0, s0)) if self.height_dependent
+                 else [(h0, s0)] * len(fk.people))
         for j, person in enumerate(fk.people):  # per person (keypoints are vectorised inside the estimator)
-            est = self._estimate(person, h0, s0, fk.frame, fk.time)
+            est = self._estimate(person, *hints[j], fk.frame, fk.time)
             if est is None:
                 continue
             if "height_measurement" not in est.extra:

@@ -28,14 +28,22 @@ from typing import Any
 import numpy as np
 
 from occpos.estimate.records import PersonEstimate
-from occpos.track.association import assign, gated_cost, mahalanobis2, oks
+from occpos.track.association import assign, gated_cost, keypoint_box_iou, mahalanobis2, oks
 from occpos.track.kalman import TrackFilter
 
 # re-estimate callback: (detection index, height m, height sigma m) -> new estimate or None (keep the old)
 Reestimate = Callable[[int, float, float], "PersonEstimate | None"]
 
-_HEIGHT_TOL = 1e-3  # m: re-estimate only when the track's height differs from the one used by more than this
+# m: re-estimate only when the track's height differs from the one used by more than this. A height error dh
+# moves a keypoint's floor point by ~dh * ratio / tan(elevation) (GUIDE sec. 3): <= 2 cm for 5 mm at the PETS
+# camera's ~16 deg, well under track.meas_sigma_floor, while the sliding window moves by a few mm per frame.
+_HEIGHT_TOL = 5e-3
 _SCALAR = (str, int, float, bool)
+# IoU of keypoint boxes above which a detection is taken to be the same person as a track of the previous frame
+# for the height hint: measured here on PETS (7 fps, ~75 px people walking ~10 px per frame) consecutive boxes of
+# one person overlap with IoU ~0.5-0.8; 0.4 keeps the hint right in nearly all cases (a wrong hint only costs
+# one re-estimate after association)
+_HINT_IOU = 0.4
 
 
 @dataclass
@@ -254,6 +262,25 @@ class Tracker:
         self._last_time = float(time)
         self.frames += 1
         return rows
+
+    def height_hints(self, keypoints: np.ndarray, default: tuple[float, float]) -> list[tuple[float, float]]:
+        """(P, 17, 3) keypoints of this frame's people -> per person (height, sigma) m to estimate with.
+
+        A person whose keypoint box overlaps (IoU >= ``_HINT_IOU``) that of a track seen in the previous frame
+        with a known height gets that track's height, so the estimate is usually right the first time and the tracker's
+        re-estimate callback is not needed; everyone else gets ``default``.
+        """
+        out = [default] * len(keypoints)
+        fresh = [t for t in self.tracks if t.last_frame == self._last_frame_seen and t.height.known]
+        if not fresh or len(keypoints) == 0:
+            return out
+        o = keypoint_box_iou(np.array([t.keypoints for t in fresh]), np.asarray(keypoints, float))  # (T, P)
+        best = np.argmax(o, axis=0)
+        for p in range(len(keypoints)):
+            if o[best[p], p] >= _HINT_IOU:
+                t = fresh[best[p]]
+                out[p] = (float(t.height.height), float(t.height.sigma))
+        return out
 
     def _confirm(self, t: Track) -> None:
         t.track_id = self._next_id
