@@ -33,7 +33,7 @@ RTSP_TRANSPORTS = ("tcp", "udp", "udp_multicast", "http", "https", "")
 
 def open_source(spec: str | int | Path, *, queue_size: int = 8, live: bool | None = None, reconnect: bool = True,
                 fps: float | None = None, max_downtime: float | None = None, reconnect_min: float = 0.5,
-                reconnect_max: float = 10.0, open_timeout: float = 10.0, read_timeout: float = 5.0,
+                reconnect_max: float = 1.0, open_timeout: float = 10.0, read_timeout: float = 5.0,
                 rtsp_transport: str = "tcp", name: str | None = None) -> FrameSource:
     """Open a frame source (see the module docstring for the specs).
 
@@ -45,7 +45,8 @@ def open_source(spec: str | int | Path, *, queue_size: int = 8, live: bool | Non
         fps: frames/s. Files: overrides the header rate, times = index / fps. Folders: times = index / fps.
             Webcams: requested capture rate.
         max_downtime: s; a live source down this long ends the iteration with SourceError (None = retry forever).
-        reconnect_min, reconnect_max: s; first reconnection delay, doubled after each failure up to the max.
+        reconnect_min, reconnect_max: s; first reconnection delay, doubled after each failure up to the max
+            (1 s: a returning camera delivers again within ~1 s + ~0.7 s RTSP open + 0.5 s settling).
         open_timeout, read_timeout: s; network stream timeouts (a read that waits longer counts as a loss).
         rtsp_transport: 'tcp' (default, no packet loss on busy networks) or 'udp' (ignored when the environment
             variable OPENCV_FFMPEG_CAPTURE_OPTIONS is set).

@@ -121,7 +121,7 @@ class LiveSource(FrameSource):
     """A webcam or network stream with wall-clock timestamps, drop-oldest queue and reconnection."""
 
     def __init__(self, spec: str | int, *, queue_size: int = 8, fps: float | None = None, reconnect: bool = True,
-                 max_downtime: float | None = None, reconnect_min: float = 0.5, reconnect_max: float = 10.0,
+                 max_downtime: float | None = None, reconnect_min: float = 0.5, reconnect_max: float = 1.0,
                  open_timeout: float = 10.0, read_timeout: float = 5.0, rtsp_transport: str = "tcp",
                  drop_oldest: bool = True, name: str | None = None, capture=None) -> None:
         super().__init__(queue_size)
