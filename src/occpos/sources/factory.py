@@ -11,8 +11,9 @@ Source specs, tried in this order:
 a folder, a glob, an image file        image sequence in natural order (:mod:`occpos.sources.images`)
 =====================================  ==========================================================================
 
-``live`` overrides the automatic choice of the queue policy (True: drop the oldest frame when full, wall-clock
-timestamps; False: never drop). All failures to open raise :class:`~occpos.errors.SourceError` (exit code 4).
+``live`` (videos and streams; image sequences ignore it) overrides the automatic choice of the queue policy
+(True: drop the oldest frame when full, wall-clock timestamps; False: never drop). All failures to open raise
+:class:`~occpos.errors.SourceError` (exit code 4).
 """
 
 from __future__ import annotations
