@@ -109,7 +109,7 @@ def run_synthetic(args) -> None:
                 h, hs = (h_true, 0.01) if known else (1.75, 0.08)
                 for m in res:
                     t0 = time.perf_counter()
-                    e = (box_bottom_estimate(cam, person, pixel_sigma=args.pixel_sigma) if m == "box"
+                    e = (box_bottom_estimate(cam, person) if m == "box"
                          else ests[m].estimate(person, h, hs))
                     t[m] += time.perf_counter() - t0
                     if e is None:
@@ -161,7 +161,8 @@ def run_sim(args) -> None:
                         out.append(None)
                         continue
                     k = int(np.argmin(np.linalg.norm(txy - e0.xy, axis=1)))
-                    out.append(ests[m].estimate(p, tr[k][2], 0.01))
+                    h = tr[k][2] if args.sim_height == "truth" else 1.75
+                    out.append(ests[m].estimate(p, h, args.sim_height_sigma))
                 ok = [e for e in out if e is not None]
                 if not ok:
                     continue
@@ -172,8 +173,8 @@ def run_sim(args) -> None:
                         dd = exy[i] - txy[j]
                         res[m][0].append(float(np.linalg.norm(dd)))
                         res[m][1].append(float(dd @ np.linalg.solve(ok[i].cov, dd)))
-        print(f"\nsimulation {d} camera {cam.name}, body {args.body or 'default'} (truth height, matched "
-              "within 0.5 m)")
+        print(f"\nsimulation {d} camera {cam.name}, body {args.body or 'default'} (height {args.sim_height} "
+              f"+- {args.sim_height_sigma} m, matched within 0.5 m)")
         for m, (errs, nees) in res.items():
             if errs:
                 print(f"  {m:6s} {stats(errs, nees)}")
@@ -187,6 +188,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--pixel-sigma", type=float, default=2.0, help="px per 100 px of person height")
     ap.add_argument("--sim", type=Path, default=None, help="also evaluate an `occpos simulate` output folder")
     ap.add_argument("--body", type=Path, default=None, help="body model for --sim (default: the shipped one)")
+    ap.add_argument("--sim-height", choices=("truth", "default"), default="truth",
+                    help="--sim: person height from truth.csv (1.75 m where absent) or always the 1.75 m default")
+    ap.add_argument("--sim-height-sigma", type=float, default=0.01, help="--sim: height sigma given (m)")
     ap.add_argument("--no-synthetic", action="store_true", help="skip the built-in synthetic scenarios")
     args = ap.parse_args(argv)
     if not args.no_synthetic:

@@ -6,8 +6,8 @@
 - ``ankles``: the mean of the confident ankles' floor points at the ankle height (bias-corrected), no other
   keypoint.
 
-Both give a covariance from pixel noise (``pixel_sigma`` px per 100 px of box height, as EstimateConfig) so the
-tracker can use them unchanged.
+Both give a covariance from pixel noise (``pixel_sigma`` px per 100 px of box height, as EstimateConfig; the box
+bottom defaults to a larger, measured value) so the tracker can use them unchanged.
 """
 
 from __future__ import annotations
@@ -44,8 +44,12 @@ def _record(camera: Camera, person: Person, xy: np.ndarray, cov: np.ndarray, n: 
                           bbox=None if person.bbox is None else person.bbox.copy(), extra={})
 
 
+_BOX_PIXEL_SIGMA = 4.0  # px per 100 px of box height: box-bottom noise; with 2.0 the normalised squared error
+# against the PETS foot points (frames 400-794, bundled pose model) averaged 7.9 instead of 2 (measured here)
+
+
 def box_bottom_estimate(camera: Camera, person: Person, *, frame: int = 0, time: float = 0.0,
-                        pixel_sigma: float = 2.0) -> PersonEstimate | None:
+                        pixel_sigma: float = _BOX_PIXEL_SIGMA) -> PersonEstimate | None:
     """Floor point of the box's bottom centre on Z = 0 (method 'box'); None without a usable box."""
     box = person_box(person)
     if box is None:
