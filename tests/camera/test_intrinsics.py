@@ -11,6 +11,7 @@ import pytest
 
 from conftest import shared_path
 from occpos.camera.model import Camera
+from occpos.camera.synthboard import render_board_video
 from occpos.cli import main
 
 # Synthetic camera for the rendered video: 640x480, a mild barrel lens (values chosen here).
@@ -21,91 +22,13 @@ BOARD = (9, 6)      # inner corners
 SQUARE = 0.03       # m
 
 
-def _board_texture(px_per_square: int = 40) -> tuple[np.ndarray, float]:
-    """(H, W) uint8 chessboard of (cols+1) x (rows+1) squares plus a one-square white margin."""
-    nx, ny = BOARD[0] + 1, BOARD[1] + 1
-    sq = px_per_square
-    tex = np.full(((ny + 2) * sq, (nx + 2) * sq), 255, np.uint8)
-    for j in range(ny):
-        for i in range(nx):
-            if (i + j) % 2 == 0:
-                tex[(j + 1) * sq:(j + 2) * sq, (i + 1) * sq:(i + 2) * sq] = 0
-    return tex, sq
-
-
-def _poses(n: int, rng: np.random.Generator) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Random board poses (rvec, tvec) whose 4 outer board corners all project inside the image."""
-    w, h = SYN_SIZE
-    bw, bh = (BOARD[0] + 1) * SQUARE, (BOARD[1] + 1) * SQUARE
-    outer = np.array([[-SQUARE, -SQUARE, 0], [bw, -SQUARE, 0], [bw, bh, 0], [-SQUARE, bh, 0]], float)
-    poses = []
-    while len(poses) < n:
-        ang = np.radians(rng.uniform(-35, 35, 3) * np.array([1, 1, 0.5]))
-        R = cv2.Rodrigues(ang)[0]
-        dist = rng.uniform(0.45, 0.9)
-        centre = np.array([bw / 2, bh / 2, 0])
-        # put the board centre on a random ray through the image (biased to cover the edges)
-        px = rng.uniform(0.1, 0.9) * w, rng.uniform(0.1, 0.9) * h
-        ray = np.linalg.solve(SYN_K, [px[0], px[1], 1.0])
-        t = ray / np.linalg.norm(ray) * dist - R @ centre
-        rvec = cv2.Rodrigues(R)[0].ravel()
-        uv, _ = cv2.projectPoints(outer, rvec, t, SYN_K, SYN_DIST)
-        uv = uv.reshape(-1, 2)
-        if np.all((uv > 5) & (uv < np.array([w - 5, h - 5]))) and np.all((outer @ R.T + t)[:, 2] > 0.1):
-            poses.append((rvec, t))
-    return poses
-
-
-def render_board_video(path: Path, n_views: int = 24, seed: int = 0, blur_sigma: float = 0.7,
-                       noise: float = 2.0, n_dup: int = 4, n_smear: int = 3) -> tuple[list, set]:
-    """Write an MJPG .avi of a board seen by the synthetic camera.
-
-    Returns (poses (one per distinct view), frame indices of the motion-smeared frames).
-
-    Each distinct pose is followed by ``n_dup`` frames with the same pose (a held-still board: near-duplicates),
-    and ``n_smear`` views are motion-blurred along x (blurred boards). Pixel noise sigma ``noise`` grey levels.
-    """
-    rng = np.random.default_rng(seed)
-    w, h = SYN_SIZE
-    tex, sq = _board_texture()
-    # normalised undistorted coordinates of every output pixel (fixed lens: computed once)
-    uu, vv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-    und = cv2.undistortPoints(np.stack([uu.ravel(), vv.ravel()], 1).reshape(-1, 1, 2), SYN_K, SYN_DIST,
-                              criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-10))
-    xn = np.c_[und.reshape(-1, 2), np.ones(w * h)]  # (HW, 3)
-    poses = _poses(n_views, rng)
-    smear = set(rng.choice(n_views, n_smear, replace=False).tolist()) if n_smear else set()
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (w, h))
-    assert writer.isOpened()
-    # board-plane metres -> texture pixels: corner (0,0) is at texture (2 sq, 2 sq) minus half a pixel
-    for k, (rvec, t) in enumerate(poses):
-        R = cv2.Rodrigues(rvec)[0]
-        H = np.c_[R[:, 0], R[:, 1], t]                # board (X, Y, 1) -> normalised camera ray
-        bp = xn @ np.linalg.inv(H).T                   # (HW, 3) board plane homogeneous
-        X, Y = bp[:, 0] / bp[:, 2], bp[:, 1] / bp[:, 2]
-        mx = (X / SQUARE * sq + 2 * sq - 0.5).reshape(h, w).astype(np.float32)
-        my = (Y / SQUARE * sq + 2 * sq - 0.5).reshape(h, w).astype(np.float32)
-        img = cv2.remap(tex, mx, my, cv2.INTER_LINEAR,
-                        borderMode=cv2.BORDER_CONSTANT, borderValue=170).astype(np.float64)
-        img = cv2.GaussianBlur(img, (0, 0), blur_sigma)
-        if k in smear:
-            kern = np.ones((1, 21)) / 21.0
-            img = cv2.filter2D(img, -1, kern)
-        for _ in range(1 + n_dup):
-            frame = np.clip(img + rng.normal(0, noise, img.shape), 0, 255).astype(np.uint8)
-            writer.write(cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR))
-    writer.release()
-    smeared = {k * (1 + n_dup) + j for k in smear for j in range(1 + n_dup)}
-    return poses, smeared
-
-
 SMEARED: set = set()
 
 
 @pytest.fixture(scope="module")
 def board_video(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("video") / "board.avi"
-    SMEARED.update(render_board_video(path)[1])
+    SMEARED.update(render_board_video(path, SYN_K, SYN_DIST, SYN_SIZE, BOARD, SQUARE)[1])
     return path
 
 
