@@ -319,22 +319,22 @@ class PositionEstimator:
         heads = EYES_EARS[c[EYES_EARS]]
         sh = SHOULDERS[c[SHOULDERS]]
         cam_c = self.camera.center
-        rays_h = self.camera.rays(kp[heads, :2])
-        rays_s = self.camera.rays(kp[sh, :2])
+        rays = self.camera.rays(kp[np.concatenate([ank, heads, sh]), :2])  # one undistortion for all
+        if not np.all(np.isfinite(rays)) or np.any(rays[: ank.size, 2] >= 0):
+            return None
+        rays_a, rays_h, rays_s = np.split(rays, [ank.size, ank.size + heads.size])
         H = self.default_height
-        for _ in range(4):
-            foot = self.camera.backproject(kp[ank, :2], body.ratios[ank] * H)
-            if not np.all(np.isfinite(foot)):
-                return None
-            F = (foot[:, :2] - body.biases[ank]).mean(axis=0)
+        for _ in range(6):  # the ankle plane depends on H: fixed point, converges in 2-3 steps (r_ankle << 1)
+            s_a = (body.ratios[ank] * H - cam_c[2]) / rays_a[:, 2]
+            F = (cam_c[:2] + s_a[:, None] * rays_a[:, :2] - body.biases[ank]).mean(axis=0)
             z_head = _height_on_vertical(cam_c, rays_h, F + body.biases[heads])
             if not np.all(np.isfinite(z_head)) or np.any(z_head <= 0):
                 return None
             H_new = float(np.mean(z_head / body.ratios[heads]))
-            if abs(H_new - H) < 1e-4:
-                H = H_new
-                break
+            done = abs(H_new - H) < 1e-4
             H = H_new
+            if done:
+                break
         z_sh = _height_on_vertical(cam_c, rays_s, F + body.biases[sh])
         ratio_meas = float(np.mean(z_sh)) / float(np.mean(z_head))
         ratio_model = float(body.ratios[sh].mean() / body.ratios[heads].mean())
