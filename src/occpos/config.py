@@ -29,7 +29,8 @@ def p(default: Any, unit: str, help: str) -> Any:  # noqa: A002 - 'help' reads b
 
 @dataclass
 class PoseConfig:
-    model: str = p("", "path", "ONNX pose model; empty = the bundled yolo11n-pose (AGPL-3.0)")
+    model: str = p("", "path", "ONNX pose model file or bundled name ('yolo11n-pose-int8': faster, approximate); "
+                   "empty = the bundled yolo11n-pose (AGPL-3.0)")
     imgsz: list = p([1280, 960], "px", "network input [width, height]; multiples of the model stride")
     conf: float = p(0.25, "-", "minimum person score kept")
     iou: float = p(0.6, "-", "IoU threshold of non-maximum suppression between person boxes")
