@@ -25,8 +25,8 @@ Pipeline for one :class:`~occpos.pose.keypoints.Person` (vectorised over its key
    + sigma_H^2 v v^T`` with ``v = dxy/dH``.
 
 Elevation (``estimate_elevation``): when the person is fully visible, ``(x, y, dz)`` is solved jointly (the feet
-``dz`` above the floor: platform, ladder) with :func:`occpos.camera.elevation.solve_elevation` when available
-(a local Gauss-Newton otherwise) and reported when ``dz`` exceeds 3 standard deviations (height error included).
+``dz`` above the floor: platform, ladder) with :func:`occpos.camera.elevation.solve_elevation` (biases as
+keypoint offsets) and reported when ``dz`` exceeds 3 standard deviations (height error included).
 """
 
 from __future__ import annotations
@@ -231,23 +231,14 @@ class PositionEstimator:
         heights = body.ratios[idx] * height
         conf_w = body.weights[idx] * np.maximum(kp[idx, 2], self.cfg.conf_floor)
         uv = kp[idx, :2]
-        # the shared solver has no bias term: it is used when the biases are zero, the local solver otherwise
-        theta = None
-        if not np.any(body.biases[idx]):
-            try:
-                from occpos.camera.elevation import solve_elevation
-            except ImportError:
-                solve_elevation = None
-            if solve_elevation is not None:
-                try:
-                    res = solve_elevation(self.camera, uv, heights, conf_w, pixel_sigma=s_px)
-                    theta = np.array([res.xy[0], res.xy[1], res.dz], float)
-                except Exception:  # noqa: BLE001 - a failed optional solve keeps the floor estimate
-                    theta = None
-        if theta is None:
-            theta = self._gn3(uv, np.array([xy0[0], xy0[1], 0.0]), heights, idx, conf_w, s_px)
-            if theta is None:
-                return None
+        from occpos.camera.elevation import solve_elevation
+        from occpos.errors import CalibrationError
+
+        try:
+            res = solve_elevation(self.camera, uv, heights, conf_w, pixel_sigma=s_px, offsets=body.biases[idx])
+        except CalibrationError:
+            return None
+        theta = np.array([res.xy[0], res.xy[1], res.dz], float)
         # covariance with the height error (same sandwich as the 2-D case, three parameters)
         pts = np.c_[theta[None, :2] + body.biases[idx], heights + theta[2]]
         _, jac = projection_jacobian(self.camera, pts)
@@ -271,24 +262,6 @@ class PositionEstimator:
         if not np.isfinite(s_dz) or theta[2] <= _ELEVATION_SIGNIFICANCE * s_dz:
             return None
         return theta[:2].copy(), cov3[:2, :2], float(theta[2]), s_dz
-
-    def _gn3(self, uv, theta, heights, idx, conf_w, s_px) -> np.ndarray | None:
-        """Local least squares over (x, y, dz) (used when the shared elevation solver is absent)."""
-        for _ in range(3 * _GN_ITERS):
-            pts = np.c_[theta[None, :2] + self.body.biases[idx], heights + theta[2]]
-            proj, jac = projection_jacobian(self.camera, pts)
-            res = uv - proj
-            if not np.all(np.isfinite(res)):
-                return None
-            Om = conf_w[:, None, None] * np.eye(2) / s_px ** 2
-            A = np.einsum("nji,njk,nkl->il", jac, Om, jac)
-            if np.linalg.cond(A) > 1e12:
-                return None
-            step = np.linalg.solve(A, np.einsum("nji,njk,nk->i", jac, Om, res))
-            theta = theta + step
-            if np.linalg.norm(step) < 1e-7:
-                break
-        return theta
 
     # ----------------------------------------------------------------- height
     def measure_height(self, person: Person) -> float | None:
