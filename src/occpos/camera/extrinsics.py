@@ -95,7 +95,8 @@ def match(landmarks: Table, points: Table, camera: Camera) -> Correspondences:
     if not inside.all():
         k = int(np.flatnonzero(~inside)[0])
         raise InputError(f"{points.path}:{points.lines[k]}: pixel ({uv[k, 0]:g}, {uv[k, 1]:g}) of landmark "
-                         f"'{ids[k]}' is outside the {w}x{h} image of camera {camera.name}")
+                         f"'{ids[k]}' is outside the {w}x{h} image of camera {camera.name} (wrong camera file, or "
+                         "points clicked at another resolution?)")
     corr = Correspondences(ids, xyz, uv, list(points.lines), landmarks.path, points.path)
     check_geometry(corr)
     return corr
