@@ -164,3 +164,12 @@ def test_pets_camera_far_person():
 def test_weighted_median():
     assert weighted_median(np.array([1.0, 2.0, 10.0]), np.array([1.0, 1.0, 1.0])) == 2.0
     assert weighted_median(np.array([1.0, 2.0, 10.0]), np.array([1.0, 1.0, 5.0])) == 10.0
+
+
+def test_elevation_with_biased_body(thesis_camera):
+    body = BodyModel.default().copy()
+    body.biases[:] = [0.04, -0.02]
+    est = PositionEstimator(thesis_camera, body, EstimateConfig(estimate_elevation=True, method="lsq"))
+    e = est.estimate(synth_person(thesis_camera, body, [5.5, 6.0], 1.80, z=0.45), 1.80, 0.005)
+    assert e.z == pytest.approx(0.45, abs=0.01)
+    np.testing.assert_allclose(e.xy, [5.5, 6.0], atol=0.01)
