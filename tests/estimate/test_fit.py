@@ -145,3 +145,24 @@ def test_parse_frames():
         parse_frames("5")
     with pytest.raises(InputError, match="--frames"):
         parse_frames("9:3")
+
+
+def test_cli_bad_usage_and_size_mismatch(tmp_path, thesis_camera, capsys):
+    frames, truth = _recording(thesis_camera, _true_body(), per_landmark=1)
+    for fk in frames:
+        fk.width, fk.height = 1280, 720  # keypoints from another resolution than the camera's 1920x1080
+    cam_path, kp_path = _write_inputs(tmp_path, thesis_camera, frames)
+    (tmp_path / "t.csv").write_text("frame,id,x,y\n0,1,3,4\n")
+    base = ["body", "fit", "--camera", str(cam_path), "--keypoints", str(kp_path), "-o", str(tmp_path / "b.yaml")]
+    assert main(base + ["--truth", str(tmp_path / "t.csv")]) == 3
+    assert "1920x1080" in capsys.readouterr().err
+    assert main(base) == 3  # neither --truth nor --visits
+    assert "either --truth" in capsys.readouterr().err
+    assert main(base + ["--visits", str(tmp_path / "t.csv")]) == 3
+    assert "--landmarks" in capsys.readouterr().err
+
+
+def test_cli_body_show(capsys):
+    assert main(["body", "show"]) == 0
+    out = capsys.readouterr().out
+    assert "left_ankle" in out and "weight" in out
