@@ -1,50 +1,15 @@
-"""Shared fixtures: the ../shared/data folder (skip with a reason where absent) and synthetic cameras."""
+"""Shared fixtures; the plain helpers live in tests/testkit.py."""
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
-import numpy as np
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
-SHARED_DATA = Path(os.environ.get("OCCPOS_SHARED_DATA", REPO.parent / "shared" / "data"))
-
-
-def shared_path(*parts: str) -> Path:
-    """Path inside ../shared/data; skips the test with a message when it is absent."""
-    p = SHARED_DATA.joinpath(*parts)
-    if not p.exists():
-        pytest.skip(f"shared data not available: {p} (CI provides ../shared/data; set OCCPOS_SHARED_DATA)")
-    return p
+from testkit import look_at_camera, shared_path
 
 
 @pytest.fixture
 def shared_data():
     return shared_path
-
-
-def look_at_camera(center, target, K=None, dist=None, size=(1920, 1080), name="synth"):
-    """A posed synthetic camera at ``center`` (m) looking at ``target`` (m), world z up."""
-    import cv2
-
-    from occpos.camera.model import Camera
-
-    center = np.asarray(center, float)
-    fwd = np.asarray(target, float) - center
-    fwd /= np.linalg.norm(fwd)
-    right = np.cross(fwd, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
-    down = np.cross(fwd, right)
-    R = np.stack([right, down, fwd])  # rows: camera x, y, z axes in world
-    if K is None:
-        K = np.array([[1317.08, 0, 989.35], [0, 1324.36, 581.99], [0, 0, 1.0]])  # thesis Appendix A
-    if dist is None:
-        dist = np.array([-0.3495, 0.1053, 0, 0, 0])  # thesis Appendix A (k1, k2)
-    rvec = cv2.Rodrigues(R)[0].ravel()
-    tvec = -R @ center
-    return Camera(name=name, image_size=size, K=K, dist=dist, rvec=rvec, tvec=tvec)
 
 
 @pytest.fixture

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import look_at_camera
 from occpos.camera.elevation import solve_elevation, solve_elevation_normalized
 from occpos.errors import CalibrationError, InputError
+from testkit import look_at_camera
 
 # Keypoint heights / person height: textbook anthropometry (GUIDE section 3: Drillis & Contini, Winter).
 # Order: ankle, eye, knee, shoulder, hip, ankle, eye, knee, shoulder, hip, nose, ear, ear (nested subsets below).

@@ -209,7 +209,7 @@ def test_solve_pose_api_shapes(thesis_camera):
 def test_real_wildtrack_geometry():
     """Real camera geometry (WILDTRACK, 7 cameras 1.7-3.4 m high): 10 random visible floor landmarks on a 1.5 m
     grid, 1 px noise -> camera centre within 10 cm (measured: median 1-2 cm, worst 5.5 cm over 10 seeds)."""
-    from conftest import shared_path
+    from testkit import shared_path
 
     data = json.loads((shared_path("wildtrack-calibration") / "wildtrack_calibration_values.json").read_text())
     gx, gy = np.meshgrid(np.arange(-3, 9.01, 1.5), np.arange(-9, 27.01, 1.5))  # README: 12 m x 36 m grid

@@ -9,10 +9,10 @@ import cv2
 import numpy as np
 import pytest
 
-from conftest import shared_path
 from occpos.camera.model import Camera
 from occpos.camera.synthboard import render_board_video
 from occpos.cli import main
+from testkit import shared_path
 
 # Synthetic camera for the rendered video: 640x480, a mild barrel lens (values chosen here).
 SYN_SIZE = (640, 480)

@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import shared_path
 from occpos.errors import InputError
 from occpos.pose.manifest import default_model_path, read_manifest, sha256_file
 from occpos.pose.model import PoseModel, parse_imgsz
+from testkit import shared_path
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "ultralytics_pets.json"
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import REPO, look_at_camera, shared_path
 from occpos.errors import InputError
 from occpos.pose.roi import auto_roi, box_edge_points, clip_roi, parse_floor_area, parse_roi, resolve_roi
+from testkit import REPO, look_at_camera, shared_path
 
 
 def test_parse_roi_and_errors():

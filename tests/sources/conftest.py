@@ -2,18 +2,10 @@
 
 from __future__ import annotations
 
-import runpy
-from pathlib import Path
-
 import pytest
 from rtsp_server import RtspServer, rtsp_unavailable
 
-# Test modules elsewhere do ``from conftest import shared_path``; in pytest's default (prepend) import mode the
-# module name 'conftest' then resolves to whichever conftest.py was imported last, possibly this one. Re-export
-# the root conftest's plain helpers (not its fixtures) so such imports keep working.
-_ROOT = runpy.run_path(str(Path(__file__).resolve().parents[1] / "conftest.py"))
-REPO, SHARED_DATA = _ROOT["REPO"], _ROOT["SHARED_DATA"]
-shared_path, look_at_camera = _ROOT["shared_path"], _ROOT["look_at_camera"]
+from testkit import REPO, SHARED_DATA, look_at_camera, shared_path  # noqa: F401 (re-exported)
 
 
 @pytest.fixture
