@@ -271,8 +271,9 @@ def main() -> int:
              "", "Cells: matched floor error **mean / p90 / max (m)**, per frame, per-frame Hungarian within "
              f"{GATE} m (MVDet/WILDTRACK CLEAR-MOD); MODA where several people walk. *raw* = every detection "
              "estimated alone per frame (default height 1.75 m, no tracking); *kalman* = `occpos track --method` "
-             "(single camera) or `occpos fuse` (multi-camera; wmean/lsq only). Landmark scenes are scored only "
-             "while the person stands on a landmark.", "",
+             "(single camera) or `occpos fuse` (multi-camera; wmean/lsq only); their predicted (coasting) rows count "
+             "as outputs, so a track coasting after its person left is a false positive. Landmark scenes are "
+             "scored only while the person stands on a landmark.", "",
              "| scene | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
     for name, sr in results["scenes"].items():
         lines.append(f"| {name} | " + " | ".join(cell(sr[c], name in several) for c in cols) + " |")
