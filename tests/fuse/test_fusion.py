@@ -90,3 +90,29 @@ def test_joint_fixed_height_propagates_height_uncertainty():
     loose = fuse_joint(members, cb, BODY, height_sigma=0.2, solve_height=False)
     assert np.trace(loose.cov) > np.trace(tight.cov)
     assert np.linalg.norm(tight.xy - [0.5, 0.5]) < 0.05
+
+
+def test_vectorised_groups_match_fuse_mean():
+    from occpos.fuse.cluster import cluster_estimates, distance_matrix
+    from occpos.fuse.fusion import fuse_groups
+
+    rng = np.random.default_rng(11)
+    ests = []
+    for cam in ("c1", "c2", "c3", "c4"):
+        for p in ([0.0, 0.0], [2.0, 0.5], [5.0, 5.0]):
+            a = rng.uniform(0, np.pi)
+            R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+            cov = R @ np.diag([0.2 ** 2, 0.04 ** 2]) @ R.T
+            ests.append(make_estimate(np.array(p) + rng.normal(0, 0.1, 2), camera=cam, cov=cov))
+    ests.append(make_estimate([0.6, 0.0], camera="c5", sigma=0.05))  # an outlier for the gate
+    groups = cluster_estimates(ests, 5.0, 3.0)
+    xy = np.array([e.xy for e in ests])
+    cov = np.array([e.cov for e in ests])
+    cams = np.array([int(e.camera[1:]) for e in ests])
+    dist = distance_matrix(xy, cov, cams, 3.0)
+    fast = fuse_groups(ests, groups, dist, gate=1.0, common_sigma=0.03)
+    for g, f in zip(groups, fast, strict=True):
+        ref = fuse_mean([ests[i] for i in g], gate=1.0, common_sigma=0.03)
+        assert np.allclose(f.xy, ref.xy) and np.allclose(f.cov, ref.cov)
+        assert f.extra["cameras"] == ref.extra["cameras"] and f.extra["gated_out"] == ref.extra["gated_out"]
+    assert sum(f.extra["gated_out"] for f in fast) >= 1

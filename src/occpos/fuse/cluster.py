@@ -19,20 +19,36 @@ _CAP = 1.0e5       # cap of ordinary distances (near-singular covariances) below
 
 
 def distance_matrix(xy: np.ndarray, cov: np.ndarray, cameras: np.ndarray, max_distance: float) -> np.ndarray:
-    """(N, 2) metres, (N, 2, 2) m^2, (N,) camera ids -> (N, N) symmetric distances (zero diagonal)."""
-    d = xy[:, None, :] - xy[None, :, :]                     # (N, N, 2)
-    s = cov[:, None, :, :] + cov[None, :, :, :]             # (N, N, 2, 2)
-    a, b, c = s[..., 0, 0], s[..., 0, 1], s[..., 1, 1]
+    """(N, 2) metres, (N, 2, 2) m^2, (N,) camera ids (ints are fastest) -> (N, N) symmetric distances."""
+    dx = xy[:, 0, None] - xy[None, :, 0]                    # (N, N)
+    dy = xy[:, 1, None] - xy[None, :, 1]
+    a = cov[:, 0, 0, None] + cov[None, :, 0, 0]             # summed covariance S = [[a, b], [b, c]]
+    b = cov[:, 0, 1, None] + cov[None, :, 0, 1]
+    c = cov[:, 1, 1, None] + cov[None, :, 1, 1]
     det = a * c - b * b
+    num = c * dx * dx - 2.0 * b * dx * dy + a * dy * dy      # d^T adj(S) d; d^T S^-1 d = num / det
+    ok = det > 0
     with np.errstate(divide="ignore", invalid="ignore"):
-        # d^T S^-1 d with the closed-form 2x2 inverse [c -b; -b a] / det
-        m2 = (c * d[..., 0] ** 2 - 2 * b * d[..., 0] * d[..., 1] + a * d[..., 1] ** 2) / det
-    dist = np.sqrt(np.clip(np.nan_to_num(m2, nan=_CAP ** 2, posinf=_CAP ** 2), 0.0, _CAP ** 2))
-    euclid = np.hypot(d[..., 0], d[..., 1])
-    forbid = (cameras[:, None] == cameras[None, :]) | (euclid > max_distance) | ~(det > 0)
-    dist = np.where(forbid, FORBIDDEN, dist)
+        m2 = np.where(ok, num / np.where(ok, det, 1.0), _CAP ** 2)
+    dist = np.sqrt(np.clip(m2, 0.0, _CAP ** 2))
+    forbid = (cameras[:, None] == cameras[None, :]) | (dx * dx + dy * dy > max_distance * max_distance) | ~ok
+    dist[forbid] = FORBIDDEN
     np.fill_diagonal(dist, 0.0)
     return dist
+
+
+def components(adj: np.ndarray) -> np.ndarray:
+    """(N, N) symmetric bool adjacency -> (N,) connected-component labels (smallest member index), by min-label
+    propagation (a few vectorised passes; SciPy's csgraph costs more in input validation at these sizes)."""
+    n = adj.shape[0]
+    labels = np.arange(n)
+    big = np.full((n, n), n)
+    while True:
+        new = np.minimum(labels, np.where(adj, labels[None, :], big).min(axis=1))
+        new = new[new]  # pointer jumping: follow labels to their own label
+        if np.array_equal(new, labels):
+            return labels
+        labels = new
 
 
 def cluster_estimates(estimates: list[PersonEstimate], cluster_distance: float = 3.0,
@@ -49,16 +65,40 @@ def cluster_estimates(estimates: list[PersonEstimate], cluster_distance: float =
         return [[0]]
     if not 0 < cluster_distance < FORBIDDEN:
         raise ValueError(f"cluster_distance must lie in (0, {FORBIDDEN:g})")
+    xy = np.array([e.xy for e in estimates], dtype=np.float64).reshape(n, 2)
+    cov = np.array([e.cov for e in estimates], dtype=np.float64).reshape(n, 2, 2)
+    codes: dict[str, int] = {}
+    cams = np.array([codes.setdefault(e.camera, len(codes)) for e in estimates])
+    return cluster_arrays(xy, cov, cams, cluster_distance, max_distance)[0]
+
+
+def cluster_arrays(xy: np.ndarray, cov: np.ndarray, cams: np.ndarray, cluster_distance: float,
+                   max_distance: float) -> tuple[list[list[int]], np.ndarray]:
+    """:func:`cluster_estimates` on arrays ((N, 2), (N, 2, 2), (N,) int camera codes); also returns the
+    (N, N) distance matrix."""
     from scipy.cluster.hierarchy import fcluster, linkage
     from scipy.spatial.distance import squareform
 
-    xy = np.array([e.xy for e in estimates], dtype=np.float64).reshape(n, 2)
-    cov = np.array([e.cov for e in estimates], dtype=np.float64).reshape(n, 2, 2)
-    cams = np.array([e.camera for e in estimates])
+    n = len(xy)
     dist = distance_matrix(xy, cov, cams, max_distance)
-    z = linkage(squareform(dist, checks=False), method="complete")
-    labels = fcluster(z, t=cluster_distance, criterion="distance")
-    groups: dict[int, list[int]] = {}
-    for i, lab in enumerate(labels):
-        groups.setdefault(int(lab), []).append(i)
-    return sorted(groups.values(), key=lambda g: g[0])
+    if n == 1:
+        return [[0]], dist
+    # people far apart never merge: cluster each connected component of "may merge" pairs on its own
+    # (complete linkage never joins two components; components are usually one person each)
+    comp = components(dist <= cluster_distance)
+    groups: list[list[int]] = []
+    for k in np.unique(comp):
+        idx = np.flatnonzero(comp == k)
+        if len(idx) == 1:
+            groups.append([int(idx[0])])
+            continue
+        sub = dist[np.ix_(idx, idx)]
+        if sub.max() <= cluster_distance:  # every pair mergeable: complete linkage ends with one cluster
+            groups.append([int(i) for i in idx])
+            continue
+        labels = fcluster(linkage(squareform(sub, checks=False), method="complete"), t=cluster_distance,
+                          criterion="distance")
+        for lab in np.unique(labels):
+            groups.append([int(i) for i in idx[labels == lab]])
+    groups.sort(key=lambda g: g[0])
+    return groups, dist

@@ -20,8 +20,8 @@ import numpy as np
 from occpos.camera.model import Camera
 from occpos.errors import InputError
 from occpos.estimate.records import PersonEstimate
-from occpos.fuse.cluster import cluster_estimates
-from occpos.fuse.fusion import JointBody, fuse_joint, fuse_mean
+from occpos.fuse.cluster import cluster_arrays
+from occpos.fuse.fusion import JointBody, fuse_groups, fuse_joint
 from occpos.fuse.messages import CameraMessage
 from occpos.fuse.sync import MacroMessage, TimeSync
 
@@ -66,20 +66,24 @@ def fuse_window(estimates: list[PersonEstimate], cfg: Any, cameras: dict[str, Ca
                 body: JointBody | None = None) -> list[PersonEstimate]:
     """Cluster one window's estimates (all cameras) and fuse each cluster (``cfg`` is the full Config)."""
     fc = cfg.fuse
-    groups = cluster_estimates(estimates, fc.cluster_distance, fc.max_distance)
+    if not estimates:
+        return []
+    n = len(estimates)
+    xy = np.array([e.xy for e in estimates], dtype=np.float64).reshape(n, 2)
+    cov = np.array([e.cov for e in estimates], dtype=np.float64).reshape(n, 2, 2)
+    codes: dict[str, int] = {}
+    cams = np.array([codes.setdefault(e.camera, len(codes)) for e in estimates])
+    groups, dist = cluster_arrays(xy, cov, cams, fc.cluster_distance, fc.max_distance)
+    if not (fc.joint and body is not None and cameras):
+        return fuse_groups(estimates, groups, dist, fc.gate, fc.common_sigma)
     out = []
     for g in groups:
         members = [estimates[i] for i in g]
-        if fc.joint and body is not None and cameras:
-            known = any(m.height_known for m in members)
-            sigma = cfg.height.max_std if known else cfg.height.default_sigma
-            out.append(fuse_joint(members, cameras, body, height_sigma=sigma, solve_height=fc.joint_height,
-                                  pixel_sigma=cfg.estimate.pixel_sigma,
-                                  min_keypoint_conf=cfg.estimate.min_keypoint_conf,
-                                  conf_floor=cfg.estimate.conf_floor, gate=fc.gate,
-                                  common_sigma=fc.common_sigma))
-        else:
-            out.append(fuse_mean(members, fc.gate, fc.common_sigma))
+        known = any(m.height_known for m in members)
+        sigma = cfg.height.max_std if known else cfg.height.default_sigma
+        out.append(fuse_joint(members, cameras, body, height_sigma=sigma, solve_height=fc.joint_height,
+                              pixel_sigma=cfg.estimate.pixel_sigma, min_keypoint_conf=cfg.estimate.min_keypoint_conf,
+                              conf_floor=cfg.estimate.conf_floor, gate=fc.gate, common_sigma=fc.common_sigma))
     return out
 
 

@@ -66,21 +66,65 @@ def _cameras_label(members: list[PersonEstimate]) -> str:
 def _merged_record(members: list[PersonEstimate], xy: np.ndarray, cov: np.ndarray, method: str,
                    height: float | None = None) -> PersonEstimate:
     best = max(members, key=lambda m: (m.n_used, m.score))
-    known = [m for m in members if m.height_known and math.isfinite(m.height)]
+    known = [m.height for m in members if m.height_known and math.isfinite(m.height)]
     if height is None:
-        pool = known or [m for m in members if math.isfinite(m.height)]
-        height = float(np.mean([m.height for m in pool])) if pool else float("nan")
-    meas = [m.extra["height_measurement"] for m in members
-            if m.extra.get("height_measurement") is not None and math.isfinite(m.extra["height_measurement"])]
+        pool = known or [m.height for m in members if math.isfinite(m.height)]
+        height = sum(pool) / len(pool) if pool else float("nan")
+    meas = [v for v in (m.extra.get("height_measurement") for m in members) if v is not None and math.isfinite(v)]
     label = _cameras_label(members)
-    extra = {"cameras": label, "members": len(members),
-             "height_measurement": float(np.mean(meas)) if meas else None}
+    n = len(members)
+    extra = {"cameras": label, "members": n, "height_measurement": sum(meas) / len(meas) if meas else None}
     return PersonEstimate(
         xy=np.asarray(xy, float).reshape(2), cov=np.asarray(cov, float).reshape(2, 2), keypoints=best.keypoints,
-        z=float(np.mean([m.z for m in members])), score=float(max(m.score for m in members)),
-        n_used=int(sum(m.n_used for m in members)), height=height, height_known=bool(known), method=method,
-        camera=label, frame=best.frame, time=float(np.mean([m.time for m in members])),
+        z=sum(m.z for m in members) / n, score=float(max(m.score for m in members)),
+        n_used=int(sum(m.n_used for m in members)), height=float(height), height_known=bool(known),
+        method=method, camera=label, frame=best.frame, time=sum(m.time for m in members) / n,
         floor_points=None, bbox=best.bbox, extra=extra)
+
+
+def inv2(m: np.ndarray) -> np.ndarray:
+    """Closed-form inverse of (..., 2, 2) matrices (singular ones give inf/NaN)."""
+    a, b, c, d = m[..., 0, 0], m[..., 0, 1], m[..., 1, 0], m[..., 1, 1]
+    det = a * d - b * c
+    out = np.empty_like(m)
+    out[..., 0, 0], out[..., 0, 1], out[..., 1, 0], out[..., 1, 1] = d / det, -b / det, -c / det, a / det
+    return out
+
+
+def fuse_groups(estimates: list[PersonEstimate], groups: list[list[int]], dist: np.ndarray, gate: float = 3.5,
+                common_sigma: float = 0.0) -> list[PersonEstimate]:
+    """:func:`fuse_mean` of every group at once (vectorised over estimates; ``dist`` the (N, N) clustering
+    distances, whose squares are the gate's Mahalanobis distances). Same results as calling fuse_mean per group."""
+    n = len(estimates)
+    xy = np.array([e.xy for e in estimates], float).reshape(n, 2)
+    info = inv2(np.array([e.cov for e in estimates], float).reshape(n, 2, 2))   # (N, 2, 2)
+    keep = np.ones(n, bool)
+    labels = np.empty(n, int)
+    for k, g in enumerate(groups):
+        labels[g] = k
+        if len(g) >= 3:
+            sub = dist[np.ix_(g, g)]
+            medoid = int(np.argmin(sub.sum(axis=1)))
+            keep[g] = sub[medoid] <= gate
+            keep[g[medoid]] = True
+    w = info * keep[:, None, None]
+    G = len(groups)
+    info_sum = np.stack([np.bincount(labels, w[:, i, j], G) for i in (0, 1) for j in (0, 1)],
+                        axis=1).reshape(G, 2, 2)                                 # sum C_i^-1 per group
+    wx = np.einsum("nij,nj->ni", w, xy)
+    vec = np.stack([np.bincount(labels, wx[:, 0], G), np.bincount(labels, wx[:, 1], G)], axis=1)
+    P = inv2(info_sum)                                                           # P = (sum C_i^-1)^-1
+    x = np.einsum("gij,gj->gi", P, vec)                                          # x = P sum C_i^-1 x_i
+    out = []
+    common = np.eye(2) * common_sigma ** 2
+    for k, g in enumerate(groups):
+        used = [estimates[i] for i in g if keep[i]]
+        cov = P[k] + common if len(used) >= 2 else P[k]
+        rec = _merged_record(used, x[k], cov, "fused")
+        rec.extra["cameras_all"] = _cameras_label([estimates[i] for i in g])
+        rec.extra["gated_out"] = len(g) - len(used)
+        out.append(rec)
+    return out
 
 
 def fuse_mean(members: list[PersonEstimate], gate: float = 3.5, common_sigma: float = 0.0) -> PersonEstimate:
