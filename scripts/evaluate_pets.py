@@ -257,7 +257,12 @@ def main() -> int:
     ap.add_argument("--method", default="wmean", help="method under test (wmean | lsq)")
     ap.add_argument("--no-fit", action="store_true", help="use the shipped body model instead of fitting")
     ap.add_argument("--track-arg", action="append", default=[], help="extra argument for occpos track")
+    ap.add_argument("--tune", action="store_true", help="evaluate on the fit frames 0-399 instead (for choosing "
+                    "tracker parameters without looking at the test frames)")
     args = ap.parse_args()
+    if args.tune:
+        global EVAL_FRAMES
+        EVAL_FRAMES = FIT_FRAMES
     if not (DATA / "video" / "vtest.avi").is_file():
         log(f"PETS data not found under {DATA}")
         return 4
