@@ -218,12 +218,16 @@ def pets(work: Path, force: bool) -> tuple[str, dict | None]:
     script = REPO / "scripts" / "evaluate_pets.py"
     if not script.is_file():
         return "scripts/evaluate_pets.py does not exist: PETS not evaluated", None
-    cache = REPO / "runs" / "pets" / "keypoints_1280.jsonl"
-    if not cache.is_file() and not force:
-        return (f"PETS not run: no cached pose keypoints at {cache.relative_to(REPO)} (run "
-                "`python scripts/evaluate_pets.py` once, minutes on 2 cores, or pass --pets)"), None
+    caches = [work / "pets" / "keypoints_1280.jsonl", REPO / "runs" / "pets" / "keypoints_1280.jsonl"]
+    cache = next((c for c in caches if c.is_file()), None)
+    if cache is None and not force:
+        return ("PETS not run: no cached pose keypoints (" + ", ".join(str(c) for c in caches) + "); pass "
+                "--pets to run the pose model (minutes on 2 cores)"), None
     out = work / "pets.json"
-    r = run([sys.executable, str(script), "--json", str(out)], work / "pets.log")
+    cmd = [sys.executable, str(script), "--json", str(out), "--workdir", str(work / "pets")]
+    if cache is not None:
+        cmd += ["--keypoints", str(cache)]
+    r = run(cmd, work / "pets.log")
     if r.returncode or not out.is_file():
         return f"scripts/evaluate_pets.py failed (rc {r.returncode}); see {work / 'pets.log'}", None
     return "scripts/evaluate_pets.py (View_001, frames 400-794, body fitted on frames 0-399)", \
