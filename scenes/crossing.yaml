@@ -24,8 +24,8 @@ people:
     heading: 180
     path: [{pause: 10.0}, {turn: 90, duration: 2.0}, {pause: 8.0}, {turn: -90, duration: 2.0}, {pause: 8.0}]
 occluders:
-  - name: shelf           # vertical panel from a to b (floor points, m), z from 0 to 1.4 m
-    plane: {a: [5.2, 6.8], b: [5.2, 8.6], z: [0.0, 1.4]}
+  - name: shelf           # vertical panel from a to b (floor points, m), z from 0 to 1.4 m (no route crosses it)
+    plane: {a: [5.2, 8.0], b: [5.2, 9.8], z: [0.0, 1.4]}
   - name: machine         # box min/max corners [x, y, z] in m, in front of the standing worker
     box: {min: [6.6, 2.6, 0.0], max: [7.0, 3.4, 1.1]}
 detector:

@@ -2,7 +2,7 @@
 # ../shared/data/wildtrack-calibration/wildtrack_calibration_values.json, the "intrinsic_zero" set: zero
 # distortion, 1920x1080 px; tvec converted from cm to m; world z up, ground Z = 0). Five of the seven cameras
 # (1.7-3.4 m high, low and oblique, as in a real hall) look at a 10 m x 14 m floor where ten people cross,
-# some behind a kiosk and a low wall. Per-camera frame drops and timestamp jitter exercise time sync in fusion.
+# some passing behind a kiosk and a low wall. Per-camera frame drops and timestamp jitter exercise time sync in fusion.
 # Units: metres, seconds, degrees, pixels. Schema: occpos.simulate.scene.
 name: wildtrack_multicam
 fps: 10.0                 # Hz (WILDTRACK annotations are at 2 Hz of 60 Hz video; 10 Hz here)
@@ -62,10 +62,10 @@ people:                   # m, m/s, s; leave: gone at the end of the path
   - {id: 10, height: 1.73, speed: 1.35, appear: 20.0, start: [0, 11], leave: true,
      path: [{to: [8, 11]}, {pause: 2.0}, {to: [0, 11]}]}
 occluders:
-  - name: kiosk           # box min/max corners [x, y, z] (m)
-    box: {min: [3.0, 5.0, 0.0], max: [4.2, 6.2, 2.2]}
-  - name: low_wall        # vertical plane between floor points a, b (m), z from 0 to 1.0 m
-    plane: {a: [0.5, 9.5], b: [3.5, 9.5], z: [0.0, 1.0]}
+  - name: kiosk           # box min/max corners [x, y, z] (m); placed off every walking route
+    box: {min: [5.8, 7.6, 0.0], max: [7.0, 8.6, 2.2]}
+  - name: low_wall        # vertical plane between floor points a, b (m), z from 0 to 1.0 m; no route crosses it
+    plane: {a: [7.6, 8.0], b: [7.6, 10.5], z: [0.0, 1.0]}
 detector:
   pixel_sigma: 0.015      # keypoint noise std / person pixel height (hip; other types: COCO OKS sigmas)
   miss_keypoint: 0.03     # probability a visible keypoint is not reported
