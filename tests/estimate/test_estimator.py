@@ -173,3 +173,13 @@ def test_elevation_with_biased_body(thesis_camera):
     e = est.estimate(synth_person(thesis_camera, body, [5.5, 6.0], 1.80, z=0.45), 1.80, 0.005)
     assert e.z == pytest.approx(0.45, abs=0.01)
     np.testing.assert_allclose(e.xy, [5.5, 6.0], atol=0.01)
+
+
+def test_undetected_keypoints_never_used(thesis_camera):
+    body = BodyModel.default()
+    est = PositionEstimator(thesis_camera, body, EstimateConfig(min_keypoint_conf=0.0))
+    person = synth_person(thesis_camera, body, [5.0, 6.0], 1.75, hidden=tuple(LOWER_BODY))
+    person.keypoints[LOWER_BODY, :2] = 0.0  # undetected keypoints are often written as (0, 0, 0)
+    e = est.estimate(person, 1.75, 0.01)
+    assert e.n_used == 7
+    np.testing.assert_allclose(e.xy, [5.0, 6.0], atol=1e-6)

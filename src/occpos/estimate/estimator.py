@@ -91,7 +91,8 @@ class PositionEstimator:
     def usable(self, person: Person) -> np.ndarray:
         """(17,) bool: keypoints confident enough and used by the body model."""
         kp = person.keypoints
-        return (kp[:, 2] >= self.cfg.min_keypoint_conf) & self.body.used & np.isfinite(kp).all(axis=1)
+        c = kp[:, 2]  # confidence 0 = not detected, whatever min_keypoint_conf says (keypoints JSONL v1)
+        return (c >= self.cfg.min_keypoint_conf) & (c > 0) & self.body.used & np.isfinite(kp).all(axis=1)
 
     def pixel_height(self, xy: np.ndarray, height: float, z: float = 0.0) -> float:
         """Image height (px) of a person ``height`` m tall standing at floor ``xy`` (+ ``z``)."""
@@ -219,7 +220,7 @@ class PositionEstimator:
     # -------------------------------------------------------------- elevation
     def fully_visible(self, person: Person) -> bool:
         """Both ankles, a hip, a shoulder and an eye or ear are confident."""
-        c = person.keypoints[:, 2] >= self.cfg.min_keypoint_conf
+        c = (person.keypoints[:, 2] >= self.cfg.min_keypoint_conf) & (person.keypoints[:, 2] > 0)
         return bool(c[ANKLES].all() and c[HIPS].any() and c[SHOULDERS].any() and c[EYES_EARS].any())
 
     def _elevation(self, person: Person, xy0: np.ndarray, height: float, height_sigma: float, s_px: float
@@ -275,7 +276,7 @@ class PositionEstimator:
         height consistent with the eye height (bending fails this).
         """
         kp, body, cfg = person.keypoints, self.body, self.cfg
-        c = kp[:, 2] >= cfg.min_keypoint_conf
+        c = (kp[:, 2] >= cfg.min_keypoint_conf) & (kp[:, 2] > 0)
         if not (c[ANKLES].any() and c[EYES_EARS].any() and c[SHOULDERS].any() and c[HIPS].any()
                 and c[KNEES].any()):
             return None
