@@ -153,7 +153,7 @@ def truth_rows(sim: Path) -> list[dict]:
             for f, g, x, y in zip(t["frame"], t["id"], t["x"], t["y"], strict=True)]
 
 
-def score(rows: list[dict], sim: Path, name: str) -> dict:
+def score(rows: list[dict], sim: Path, name: str, include_predicted: bool = True) -> dict:
     from occpos.evaluate.trajectory import evaluate_trajectory
 
     truth = truth_rows(sim)
@@ -175,7 +175,7 @@ def score(rows: list[dict], sim: Path, name: str) -> dict:
         out["landmark_max_error"] = lm["summary"]["max_error"] if lm else float("nan")
     else:
         rows_eval = rows
-    res = evaluate_trajectory(rows_eval, truth, gate=GATE, frames=frames)
+    res = evaluate_trajectory(rows_eval, truth, gate=GATE, frames=frames, include_predicted=include_predicted)
     out.update({k: res[k] for k in ("MODA", "MODP", "precision", "recall", "mean_error", "p90_error", "max_error",
                                     "MOTA", "IDF1", "IDSW", "N_gt", "TP")})
     return out
@@ -255,10 +255,14 @@ def main() -> int:
             if name in MULTI:
                 rows = fused(sim, m, work) if m in FUSE_METHODS else None
                 scene_res[f"{m} kalman"] = score(rows, sim, name) if rows is not None else None
+                scene_res[f"{m} kalman measured only"] = (score(rows, sim, name, include_predicted=False)
+                                                          if rows is not None else None)
                 scene_res[f"{m} raw"] = None
             else:
                 rows = tracked(sim, m, body, work)
                 scene_res[f"{m} kalman"] = score(rows, sim, name) if rows is not None else None
+                scene_res[f"{m} kalman measured only"] = (score(rows, sim, name, include_predicted=False)
+                                                          if rows is not None else None)
                 scene_res[f"{m} raw"] = score(per_frame(sim, m, body), sim, name)
             log(f"{name} {m}: done ({time.time() - t0:.0f} s)")
         results["scenes"][name] = scene_res
@@ -288,13 +292,16 @@ def main() -> int:
         lines.append(f"| {name} | " + " | ".join(
             "n/a" if sr[c] is None else f"{sr[c]['landmark_mean_error']:.3f} / {sr[c]['landmark_max_error']:.3f}"
             for c in cols) + " |")
-    lines += ["", "Recall / MODA / IDF1 of the tracked (kalman) runs:", "",
+    lines += ["", "Recall / MODA / IDF1 of the tracked (kalman) runs, and MODA / precision when the predicted "
+              "(coasting) rows are left out (`occpos evaluate --exclude-predicted`):", "",
               "| scene | " + " | ".join(f"{m} kalman" for m in METHODS) + " |", "|---|" + "---|" * len(METHODS)]
     for name, sr in results["scenes"].items():
         lines.append(f"| {name} | " + " | ".join(
             "n/a" if sr[f"{m} kalman"] is None else
             f"R {sr[f'{m} kalman']['recall']:.3f}, MODA {sr[f'{m} kalman']['MODA']:.3f}, "
-            f"IDF1 {sr[f'{m} kalman']['IDF1']:.3f}" for m in METHODS) + " |")
+            f"IDF1 {sr[f'{m} kalman']['IDF1']:.3f}; w/o coasting MODA "
+            f"{sr[f'{m} kalman measured only']['MODA']:.3f}, P {sr[f'{m} kalman measured only']['precision']:.3f}"
+            for m in METHODS) + " |")
     lines += ["", "## Noise model (per scene, `detector` section of the scene file)", ""]
     lines += [f"- **{name}**: {sr['noise']}" for name, sr in results["scenes"].items()]
     lines += ["", "Keypoint noise: std = pixel_sigma x the person's pixel height x (COCO OKS sigma of the keypoint "
