@@ -336,7 +336,7 @@ def fit_body(camera: Camera, body: BodyModel, samples: Samples, cfg: EstimateCon
         raise CalibrationError(f"body fit: {len(samples)} associated detections in {n_frames} frames; need at "
                                f"least {min_frames} frames (longer recording, a wider --gate or --frames range)")
     K = samples.keypoints
-    conf = K[:, :, 2] >= cfg.min_keypoint_conf
+    conf = (K[:, :, 2] >= cfg.min_keypoint_conf) & (K[:, :, 2] > 0)
     used = np.flatnonzero(body.used)
     counts = conf[:, used].sum(axis=0)
     short = [f"{COCO17[i]} ({c})" for i, c in zip(used, counts, strict=True) if c < min_samples]
