@@ -159,8 +159,12 @@ def run_track(job: TrackJob) -> dict:
         pose_cfg = dataclasses.replace(cfg.pose, conf=min(cfg.pose.conf, cfg.track.low_score))
         pose = PoseModel.from_config(pose_cfg)
     total = job.max_frames
-    if source is not None and source.frame_count:
-        total = min(total, source.frame_count) if total else source.frame_count
+    n_avail = source.frame_count if (source is not None and job.keypoints is None) else None
+    if job.keypoints is not None:
+        with open(job.keypoints, "rb") as fh:  # progress total: one line per frame (cheap next to parsing)
+            n_avail = sum(1 for line in fh if line.strip())
+    if n_avail:
+        total = min(total, n_avail) if total else n_avail
 
     outdir = Path(job.outdir)
     outdir.mkdir(parents=True, exist_ok=True)
