@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import subprocess
 import sys
@@ -189,7 +190,8 @@ def per_frame_rows(kp: Path, body: Path | None, method: str) -> list[dict]:
 
     cfg = Config()
     cam = Camera.load(CAMERA)
-    est = PositionEstimator(cam, BodyModel.load(body) if body else BodyModel.default(), cfg.estimate)
+    est_cfg = dataclasses.replace(cfg.estimate, method=method) if method in ("wmean", "lsq") else cfg.estimate
+    est = PositionEstimator(cam, BodyModel.load(body) if body else BodyModel.default(), est_cfg)
     rows = []
     for fk in iter_keypoints(kp):
         for j, p in enumerate(fk.people):
