@@ -122,7 +122,7 @@ class MqttConfig:
 
 @dataclass
 class OutputConfig:
-    video: bool = p(False, "-", "write an annotated video (annotated.mp4)")
+    video: bool = p(False, "-", "write an annotated video (annotated.avi, MJPG: stays readable when a run is cut)")
     map: bool = p(True, "-", "write a top-down map PNG (map.png)")
     keypoints: bool = p(False, "-", "also write the keypoints JSONL of the pose stage")
 
