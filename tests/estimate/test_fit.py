@@ -90,6 +90,9 @@ def test_cli_fit_with_visits(tmp_path, thesis_camera, capsys):
     fitted = BodyModel.load(out)
     assert fitted.meta["samples"] == len(frames)
     assert np.linalg.norm(fitted.biases[15] - [0.06, -0.03]) < 0.03
+    # heights were measured (visits have none): the ratio scale is anchored on the eyes/ears
+    np.testing.assert_allclose(fitted.ratios[1:5].mean(), BodyModel.default().ratios[1:5].mean(), atol=1e-4)
+    assert "ratio_scale" in fitted.meta
 
 
 def test_cli_fit_with_truth_and_frame_range(tmp_path, thesis_camera, capsys):
