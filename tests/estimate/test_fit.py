@@ -169,3 +169,24 @@ def test_cli_body_show(capsys):
     assert main(["body", "show"]) == 0
     out = capsys.readouterr().out
     assert "left_ankle" in out and "weight" in out
+
+
+def test_association_two_people_and_a_ghost(thesis_camera):
+    body = BodyModel.default()
+    rng = np.random.default_rng(5)
+    frames, tr = [], {}
+    for f in range(10):
+        a, b = np.array([4.0, 4.0 + 0.05 * f]), np.array([6.0, 7.0 - 0.05 * f])
+        people = [synth_person(thesis_camera, body, b, 1.70, rng, pixel_sigma=1.0),
+                  synth_person(thesis_camera, body, [8.0, 3.0], 1.75, rng),  # not in the truth: unmatched
+                  synth_person(thesis_camera, body, a, 1.85, rng, pixel_sigma=1.0)]
+        frames.append(FrameKeypoints(f, f / 10, 1920, 1080, people))
+        tr[f] = (["A", "B"], np.stack([a, b]), np.array([1.85, 1.70]))
+    s = associate(frames, Truth(tr, "t"), PositionEstimator(thesis_camera, body), HeightConfig(), gate=0.5)
+    assert len(s) == 20
+    for k in range(len(s)):
+        assert s.ids[k] == ("A" if s.truth[k, 0] == 4.0 else "B")
+        assert s.heights[k] == (1.85 if s.ids[k] == "A" else 1.70)
+    s = associate(frames, Truth(tr, "t"), PositionEstimator(thesis_camera, body), HeightConfig(), gate=0.5,
+                  frame_range=(0, 4))
+    assert len(s) == 8
