@@ -17,11 +17,11 @@
 # not the anatomical joint (0.039): `occpos body fit` of the bundled YOLO11n-pose keypoints (1280 px) on PETS
 # 2009 frames 0-399 against the box-bottom foot points (2055-2124 detections) fitted 0.104-0.109 for the ankles
 # (from start values 0.039 and 0.107), and the mean error of the unfitted model on those detections was 35.6 cm
-# with 0.039 and 14.4 cm with 0.107 (measured here): pose models put the "ankle" well above the joint.
+# with 0.039 and 14.4-15.2 cm with 0.107 (measured here): pose models put the "ankle" well above the joint.
 # Nose midway between eye and chin (not measured anywhere: an assumption).
 #
-# Default sigmas are an engineering prior, not measurements: half the horizontal offset of the keypoint from the
-# body's vertical axis (orientation unknown -> offset / sqrt(2) per axis) plus gait sway for the legs:
+# Default sigmas are an engineering prior, not measurements: the horizontal offset of the keypoint from the
+# body's vertical axis / sqrt(2) per axis (orientation unknown), plus gait sway for the legs:
 # nose ~0.10 m in front of the axis, ears ~0.08 m to the side, shoulder joints ~0.18 m, hip joints ~0.09 m,
 # knees/ankles ~0.09 m to the side plus +-0.15/0.3 m along the stride while walking.
 # Default weights = (0.05 m / sigma)^2 (relative inverse prior variance, 0.05 m = the eyes' sigma); elbows and
