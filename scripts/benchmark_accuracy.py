@@ -239,6 +239,7 @@ def main() -> int:
     ap.add_argument("--workdir", type=Path, default=REPO / "runs" / "accuracy", help="scratch folder")
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "accuracy.md", help="Markdown report")
     ap.add_argument("--quick", action="store_true", help="first 150 frames of each scene (smoke run)")
+    ap.add_argument("--scenes", default=",".join(SCENES), help="comma-separated scene names (default: all)")
     ap.add_argument("--pets", action="store_true", help="run the PETS evaluation even without cached keypoints")
     args = ap.parse_args()
     work = args.workdir
@@ -248,7 +249,9 @@ def main() -> int:
     body, body_note = fit_body(work, frames)
     log(f"body: {body_note}")
     results: dict = {"body": body_note, "gate_m": GATE, "scenes": {}}
-    for name in SCENES:
+    for name in [n.strip() for n in args.scenes.split(",") if n.strip()]:
+        if name not in SCENES:
+            raise SystemExit(f"unknown scene {name!r} (have {', '.join(SCENES)})")
         sim = simulate(name, work, 0, frames)
         scene_res: dict = {"noise": noise_model(name, frames)}
         for m in METHODS:
