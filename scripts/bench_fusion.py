@@ -249,11 +249,6 @@ def mqtt_throughput(args: argparse.Namespace) -> dict:
     try:
         time.sleep(0.5)
         url = f"mqtt://127.0.0.1:{port}"
-        ctx = mp.get_context("spawn")
-        ready, go = ctx.Event(), ctx.Event()
-        proc = ctx.Process(target=_publisher_proc, args=(url, args.cameras, args.people, args.frames, ready, go))
-        proc.start()
-        ready.wait(60)
         cfg = Config()
         import threading
 
@@ -261,22 +256,30 @@ def mqtt_throughput(args: argparse.Namespace) -> dict:
         result: dict = {}
 
         def agg() -> None:
-            result.update(run_aggregator(url, "occpos/+/people", tmp / "out", cfg, fps=10.0,
-                                         expected=[f"cam{c:02d}" for c in range(args.cameras)],
-                                         progress=False, stop=stop))
+            try:
+                result.update(run_aggregator(url, "occpos/+/people", tmp / "out", cfg, fps=10.0,
+                                             expected=[f"cam{c:02d}" for c in range(args.cameras)],
+                                             progress=False, stop=stop))
+            except Exception as exc:  # noqa: BLE001 - report and carry on
+                print(f"aggregator failed: {exc!r}", file=sys.stderr)
 
         th = threading.Thread(target=agg)
-        c0 = time.process_time()
         th.start()
-        time.sleep(1.0)
+        time.sleep(1.0)  # subscribed
+        ctx = mp.get_context("spawn")
+        ready, go = ctx.Event(), ctx.Event()
+        proc = ctx.Process(target=_publisher_proc, args=(url, args.cameras, args.people, args.frames, ready, go))
+        proc.start()
+        if not ready.wait(300):
+            raise RuntimeError("publisher process not ready")
+        c0 = time.process_time()
         w0 = time.perf_counter()
         go.set()
-        expect = args.frames
         out = tmp / "out" / "fused.jsonl"
-        while time.perf_counter() - w0 < 300:
+        while time.perf_counter() - w0 < 120:
             time.sleep(0.2)
             n = sum(1 for _ in out.open()) if out.exists() else 0
-            if n >= expect - 2:
+            if n >= args.frames - 2:
                 break
         wall = time.perf_counter() - w0
         cpu = time.process_time() - c0

@@ -11,6 +11,7 @@ stall the others). A camera silent for ``mqtt.camera_timeout`` seconds is report
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass, field
 from typing import Any
@@ -116,7 +117,9 @@ class FusionEngine:
         self.fps = fps
         self.expected = list(expected or [])
         self.live = live
-        self.tracker = Tracker(cfg.track, cfg.height)
+        # fused people carry keypoints of different cameras from window to window: the tracker's image-space
+        # (OKS) cue compares unrelated views, so the fused tracker associates on the floor only
+        self.tracker = Tracker(dataclasses.replace(cfg.track, image_cost_weight=0.0), cfg.height)
         self.sync: TimeSync | None = None
         self._pre: list[CameraMessage] = []
         self._first_arrival: float | None = None

@@ -102,7 +102,7 @@ def _num(v: Any, what: str) -> float:
     return float(v)
 
 
-def _person(p: Any, where: str, camera: str, frame: int, time: float) -> PersonEstimate:
+def _person(p: Any, where: str, camera: str, frame: int, time: float, keypoints: bool = True) -> PersonEstimate:
     if not isinstance(p, dict):
         raise MessageError("malformed", f"{where}: expected an object")
     xy = p.get("xy")
@@ -117,7 +117,7 @@ def _person(p: Any, where: str, camera: str, frame: int, time: float) -> PersonE
         raise MessageError("malformed", f"{where}.cov: not positive definite")
     h = p.get("height")
     height = float("nan") if h is None else _num(h, f"{where}.height")
-    kp_raw = p.get("keypoints")
+    kp_raw = p.get("keypoints") if keypoints else None
     if kp_raw is None:
         kp = np.zeros((17, 3))
     else:
@@ -143,9 +143,12 @@ def _person(p: Any, where: str, camera: str, frame: int, time: float) -> PersonE
         method=str(p.get("method", "wmean")), camera=camera, frame=frame, time=time, extra=extra)
 
 
-def decode_estimates(payload: bytes, max_bytes: int = 1_000_000, received: float = float("nan")
-                     ) -> CameraMessage:
-    """Parse one payload; raises :class:`MessageError` (kind 'oversized', 'malformed' or 'version')."""
+def decode_estimates(payload: bytes, max_bytes: int = 1_000_000, received: float = float("nan"),
+                     keypoints: bool = True) -> CameraMessage:
+    """Parse one payload; raises :class:`MessageError` (kind 'oversized', 'malformed' or 'version').
+
+    ``keypoints=False`` skips parsing the keypoints (zeros, ``extra['no_keypoints']``): only the joint fusion
+    uses them, and they are most of the decoding time."""
     if len(payload) > max_bytes:
         raise MessageError("oversized", f"message of {len(payload)} bytes exceeds {max_bytes} bytes")
     try:
@@ -170,7 +173,7 @@ def decode_estimates(payload: bytes, max_bytes: int = 1_000_000, received: float
     people = obj.get("people")
     if not isinstance(people, list):
         raise MessageError("malformed", "people: expected a list")
-    ests = [_person(p, f"people[{j}]", camera, frame, time) for j, p in enumerate(people)]
+    ests = [_person(p, f"people[{j}]", camera, frame, time, keypoints) for j, p in enumerate(people)]
     sent = obj.get("sent")
     sent_f = _num(sent, "sent") if sent is not None else float("nan")
     return CameraMessage(camera, frame, time, ests, sent=sent_f, received=received)

@@ -136,11 +136,12 @@ def track_dir_messages(folder: Path) -> tuple[str, Camera | None, Iterator[Camer
     return cam_name, camera, gen()
 
 
-def _as_transmitted(msgs: Iterator[CameraMessage]) -> Iterator[CameraMessage]:
+def _as_transmitted(msgs: Iterator[CameraMessage], keypoints: bool) -> Iterator[CameraMessage]:
     """Each message through its JSON encoding (the precision it has on the wire: 0.01 mm, 0.01 px), so that
     ``occpos fuse`` and ``occpos aggregate`` compute on identical numbers."""
     for m in msgs:
-        yield decode_estimates(encode_estimates(m.camera, m.frame, m.time, m.estimates), max_bytes=1 << 62)
+        yield decode_estimates(encode_estimates(m.camera, m.frame, m.time, m.estimates), max_bytes=1 << 62,
+                               keypoints=keypoints)
 
 
 def run_fuse(cameras: list[Camera], keypoints: list[Path], track_dirs: list[Path], outdir: Path, cfg: Any,
@@ -164,7 +165,7 @@ def run_fuse(cameras: list[Camera], keypoints: list[Path], track_dirs: list[Path
         if not cam.has_pose:
             raise InputError(f"camera {cam.name}: no extrinsics (rvec/tvec); run 'occpos calibrate extrinsics'")
         cams[cam.name] = cam
-        streams.append(_as_transmitted(camera_messages(cam, kp, body, cfg)))
+        streams.append(_as_transmitted(camera_messages(cam, kp, body, cfg), keypoints=bool(cfg.fuse.joint)))
     for d in track_dirs:
         name, cam, gen = track_dir_messages(d)
         if name in cams:
@@ -238,7 +239,8 @@ def run_aggregator(url: str, topic: str | None, outdir: Path, cfg: Any, *, publi
     engine = FusionEngine(cfg, cameras, body, fps=fps, expected=expected, live=True)
     out = FusedOutput(outdir)
     counters = Counters()
-    core_s = 0.0
+    core_s = 0.0    # sync + cluster + fuse + track (s of wall clock)
+    decode_s = 0.0  # JSON decoding and validation
     t_start = time.time()
     t_end = t_start + duration if duration else float("inf")
     max_bytes = int(cfg.mqtt.max_message_bytes)
@@ -256,19 +258,23 @@ def run_aggregator(url: str, topic: str | None, outdir: Path, cfg: Any, *, publi
             while time.time() < t_end and not (stop is not None and stop.is_set()):
                 item = sub.get(timeout=0.02)
                 now = time.time()
-                c0 = time.perf_counter()
                 if item is not None:
+                    d0 = time.perf_counter()
                     counters.received += 1
                     counters.bytes += len(item.payload)
                     try:
-                        msg = decode_estimates(item.payload, max_bytes, received=item.received)
+                        msg = decode_estimates(item.payload, max_bytes, received=item.received,
+                                               keypoints=bool(cfg.fuse.joint))
                     except MessageError as exc:
                         counters.error(exc.kind, str(exc), item.topic)
                         msg = None
+                    decode_s += time.perf_counter() - d0
                     if msg is not None:
                         if np.isfinite(msg.sent):
                             counters.delays.setdefault(msg.camera, []).append(item.received - msg.sent)
-                        engine.push(msg, now)
+                c0 = time.perf_counter()
+                if item is not None and msg is not None:
+                    engine.push(msg, now)
                 frames = engine.poll(now)
                 core_s += time.perf_counter() - c0
                 emit(frames)
@@ -286,7 +292,8 @@ def run_aggregator(url: str, topic: str | None, outdir: Path, cfg: Any, *, publi
             summary = engine.summary()
             summary.update({
                 "received": counters.received, "bytes": counters.bytes, "dropped": counters.errors,
-                "queue_overflow": sub.overflow, "rows": out.rows, "wall_s": wall, "core_s": core_s,
+                "queue_overflow": sub.overflow, "rows": out.rows, "wall_s": wall,
+                "core_s": core_s, "decode_s": decode_s,
                 "reconnects": max(0, sub.connection.connects - 1), "interrupted": interrupted,
                 "network_delay_s": {c: {"mean": float(np.mean(d)), "max": float(np.max(d))}
                                     for c, d in sorted(counters.delays.items()) if d},
