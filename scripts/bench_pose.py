@@ -6,7 +6,9 @@ For each input size, without and with the automatic ROI of the PETS tracking are
   (onnxruntime), postprocess (decode + NMS + mapping back), and the total -> frames/s;
 - detection recall: people of ``annotations/PETS2009-S2L1-cropped.xml`` (the tracking area) matched one-to-one
   (Hungarian) to predicted boxes at IoU >= 0.5, over the same frames. The annotations include people hidden behind
-  the lamp post and sign, so 100 % is out of reach for any detector.
+  the lamp post and sign, so 100 % is out of reach for any detector;
+- precision: predicted boxes matched (IoU >= 0.5) to anyone in the full annotations ``PETS2009-S2L1.xml``
+  (people outside the tracking area are not false positives) / all predicted boxes.
 
 The ROI: the floor area spanned by the annotated tracking-area people (their derived foot points, padded by
 0.5 m) through ``calib/pets2009_view001.yaml``, with ``auto_roi`` (people up to 2.2 m tall, 16 px margin).
@@ -122,6 +124,7 @@ def main() -> None:
 
     video = DATA / "video" / "vtest.avi"
     gt = load_annotations(DATA / "annotations" / "PETS2009-S2L1-cropped.xml")
+    gt_all = load_annotations(DATA / "annotations" / "PETS2009-S2L1.xml")  # everyone, for precision
     area = tracking_area(DATA / "annotations" / "PETS2009-S2L1-cropped.xml",
                          DATA / "DERIVED_footpoint_world_View001.csv")
     cam = Camera.load(REPO / "calib" / "pets2009_view001.yaml")
@@ -134,7 +137,7 @@ def main() -> None:
           f"of the frame, from floor area {tuple(round(float(v), 2) for v in area)} m; {os.cpu_count()} CPUs, "
           f"{args.threads} onnxruntime threads; load average {load0[0]:.2f}", flush=True)
     hdr = (f"{'model':>18} {'input':>9} {'roi':>4} {'net in':>9} {'decode':>7} {'pre':>6} {'infer':>7} {'post':>6} "
-           f"{'total':>7} {'fps':>6} {'recall':>7} {'det/fr':>6}")
+           f"{'total':>7} {'fps':>6} {'recall':>7} {'prec':>6} {'det/fr':>6}")
     # Every configuration runs on each frame in turn (interleaved), so all see the same machine load.
     configs = []
     for name in args.models.split(","):
@@ -144,7 +147,7 @@ def main() -> None:
             model = PoseModel(name, imgsz=size, conf=args.conf, intra_op_threads=args.threads)
             for use_roi in {"both": (False, True), "off": (False,), "on": (True,)}[args.roi]:
                 configs.append({"name": name, "model": model, "size": size, "roi": roi if use_roi else None,
-                                "t": np.zeros(3), "hit": 0, "dets": 0})
+                                "t": np.zeros(3), "hit": 0, "dets": 0, "true": 0})
     first = next(iter(frames.values()))
     h, w = first.shape[:2]
     for c in configs:
@@ -160,6 +163,7 @@ def main() -> None:
             c["t"] += (lt["preprocess"], lt["inference"], lt["postprocess"])
             boxes = np.array([p.bbox for p in people]).reshape(-1, 4)
             c["hit"] += matched(gt.get(i, np.zeros((0, 4))), boxes)
+            c["true"] += matched(gt_all.get(i, np.zeros((0, 4))), boxes)
             c["dets"] += len(people)
         if (n + 1) % 20 == 0:
             print(f"  ... {n + 1}/{len(frames)} frames", file=sys.stderr, flush=True)
@@ -172,12 +176,14 @@ def main() -> None:
         row = {"model": c["name"], "input": f"{size[0]}x{size[1]}", "roi": bool(c["roi"]),
                "net_input": f"{net_in[0]}x{net_in[1]}", "decode_ms": 1000 * t_decode, "pre_ms": ms[0],
                "infer_ms": ms[1], "post_ms": ms[2], "total_ms": total, "fps": 1000 / total,
-               "recall": c["hit"] / max(n_gt, 1), "detections_per_frame": c["dets"] / len(frames),
+               "recall": c["hit"] / max(n_gt, 1), "precision": c["true"] / max(c["dets"], 1),
+               "detections_per_frame": c["dets"] / len(frames),
                "frames": len(frames), "threads": args.threads}
         rows.append(row)
         print(f"{row['model']:>18} {row['input']:>9} {'yes' if c['roi'] else 'no':>4} {row['net_input']:>9} "
               f"{row['decode_ms']:7.1f} {ms[0]:6.1f} {ms[1]:7.1f} {ms[2]:6.1f} {total:7.1f} {row['fps']:6.1f} "
-              f"{100 * row['recall']:6.1f}% {row['detections_per_frame']:6.2f}", flush=True)
+              f"{100 * row['recall']:6.1f}% {100 * row['precision']:5.1f}% {row['detections_per_frame']:6.2f}",
+              flush=True)
     load1 = os.getloadavg()
     print(f"(ms per frame; load average at the end {load1[0]:.2f}; other jobs share these CPUs)")
     if args.json:
