@@ -106,6 +106,8 @@ class FuseConfig:
     joint_height: bool = p(True, "-", "joint: also solve the person height when 2+ cameras see them")
     common_sigma: float = p(0.03, "m", "error shared by all cameras (pose, sway, body model) added to the fused "
                             "covariance; 0.03 makes the fused chi^2 honest on the bench scene (measured)")
+    reattach: bool = p(True, "-", "join single-camera clusters to the multi-camera cluster whose fused "
+                       "estimate they agree with (complete linkage leaves such orphans)")
     sync_reference: str = p("frame", "-", "Algorithm 1 row 20: 'frame' centres the next window one frame after "
                             "the group's mean time; 'seed' = max(times) + window as printed in seed 000")
 
