@@ -189,8 +189,9 @@ def core_rate(n_cameras: int, n_people: int, n_frames: int) -> dict:
     frames += len(eng.flush())
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     return {"cameras": n_cameras, "people": n_people, "frames": frames, "wall_s": wall,
-            "macro_per_s": frames / wall, "ms_per_frame": 1000 * wall / frames, "cpu_percent": 100 * cpu / wall,
-            "people_per_frame_out": None}
+            "macro_per_s": frames / wall, "ms_per_frame": 1000 * wall / frames, "cpu_ms_per_frame": 1000 * cpu / frames,
+            "macro_per_cpu_s": frames / cpu, "cpu_percent": 100 * cpu / wall,
+            "load_avg_1min": os.getloadavg()[0]}
 
 
 def throughput(args: argparse.Namespace) -> dict:
@@ -206,7 +207,8 @@ def scaling(args: argparse.Namespace) -> dict:
             n = max(100, int(2000 / (cams * max(people, 1)) * 5))
             r = core_rate(cams, people, min(n, 1000))
             rows.append(r)
-            print(f"cameras={cams:2d} people={people:2d}: {r['ms_per_frame']:.3f} ms/frame", file=sys.stderr)
+            print(f"cameras={cams:2d} people={people:2d}: {r['ms_per_frame']:.3f} ms/frame wall, "
+                  f"{r['cpu_ms_per_frame']:.3f} ms CPU", file=sys.stderr)
     return {"rows": rows}
 
 
@@ -291,6 +293,7 @@ def mqtt_throughput(args: argparse.Namespace) -> dict:
                 "wall_s": wall, "macro_per_s": (result.get("fused_frames") or 0) / wall,
                 "messages_per_s": (result.get("received") or 0) / wall,
                 "aggregator_cpu_percent": 100 * cpu / wall, "core_s": result.get("core_s"),
+                "decode_s": result.get("decode_s"), "load_avg_1min": os.getloadavg()[0],
                 "core_macro_per_s": (result.get("fused_frames") or 0) / max(result.get("core_s") or 1e-9, 1e-9),
                 "sync": result.get("sync"), "bytes": result.get("bytes")}
     finally:

@@ -75,6 +75,8 @@ def fuse_window(estimates: list[PersonEstimate], cfg: Any, cameras: dict[str, Ca
     codes: dict[str, int] = {}
     cams = np.array([codes.setdefault(e.camera, len(codes)) for e in estimates])
     groups, dist = cluster_arrays(xy, cov, cams, fc.cluster_distance, fc.max_distance)
+    if fc.reattach:
+        groups = reattach_singletons(groups, xy, cov, cams, fc.cluster_distance, fc.max_distance)
     if not (fc.joint and body is not None and cameras):
         return fuse_groups(estimates, groups, dist, fc.gate, fc.common_sigma)
     out = []
@@ -86,6 +88,43 @@ def fuse_window(estimates: list[PersonEstimate], cfg: Any, cameras: dict[str, Ca
                               pixel_sigma=cfg.estimate.pixel_sigma, min_keypoint_conf=cfg.estimate.min_keypoint_conf,
                               conf_floor=cfg.estimate.conf_floor, gate=fc.gate, common_sigma=fc.common_sigma))
     return out
+
+
+def reattach_singletons(groups: list[list[int]], xy: np.ndarray, cov: np.ndarray, cams: np.ndarray,
+                        cut: float, max_distance: float) -> list[list[int]]:
+    """Join single-camera clusters to the multi-camera cluster whose fused estimate they agree with.
+
+    Complete linkage keeps an estimate out of a cluster when any member disagrees with it, e.g. a third camera's
+    poor estimate of the same person (measured on the bench scene: most false positives of the fused output
+    were such orphans). Here a singleton joins the cluster whose information-weighted mean is within ``cut``
+    (Mahalanobis under the summed covariances) and ``max_distance``, if its camera is not in it yet.
+    """
+    multi = [g for g in groups if len(g) >= 2]
+    singles = [g[0] for g in groups if len(g) == 1]
+    if not multi or not singles:
+        return groups
+    from occpos.fuse.fusion import inv2
+
+    info = inv2(cov)
+    P = inv2(np.stack([info[g].sum(axis=0) for g in multi]))                      # (G, 2, 2) fused covariances
+    m = np.einsum("gij,gj->gi", P, np.stack([np.einsum("nij,nj->i", info[g], xy[g]) for g in multi]))
+    d = xy[singles][:, None, :] - m[None, :, :]                                     # (S, G, 2)
+    S = cov[singles][:, None] + P[None, :]
+    m2 = np.einsum("sgi,sgij,sgj->sg", d, inv2(S), d)
+    euclid = np.linalg.norm(d, axis=-1)
+    has_cam = np.array([[cams[i] in set(cams[g].tolist()) for g in multi] for i in singles])
+    m2[(euclid > max_distance) | has_cam | ~np.isfinite(m2)] = np.inf
+    out = [list(g) for g in multi]
+    taken: dict[int, set] = {}
+    rest = []
+    for k in np.argsort(m2.min(axis=1)):                                            # most certain first
+        i, gi = singles[k], int(np.argmin(m2[k]))
+        if m2[k, gi] <= cut * cut and cams[i] not in taken.setdefault(gi, set()):
+            out[gi].append(i)
+            taken[gi].add(cams[i])
+        else:
+            rest.append([i])
+    return sorted([sorted(g) for g in out] + rest, key=lambda g: g[0])
 
 
 class FusionEngine:
