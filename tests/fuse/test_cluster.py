@@ -57,3 +57,20 @@ def test_distance_matrix_is_finite_symmetric():
     expected = np.sqrt(0.3 ** 2 / 0.05 + 0.1 ** 2 / 0.02)
     assert np.isclose(d[0, 1], expected)
     assert d[0, 2] == FORBIDDEN and d[1, 2] == FORBIDDEN
+
+
+def test_reattach_joins_an_orphan_blocked_by_one_poor_member():
+    from occpos.fuse.engine import reattach_singletons
+
+    # c1, c2, c4 agree; c3 is poor (big covariance, 1.6 m off) but within the cut of c1, c2 and beyond
+    # max_distance of c4, so complete linkage leaves it alone although it agrees with the fused estimate
+    ests = [make_estimate([0.0, 0.0], camera="c1", sigma=0.1), make_estimate([0.05, 0.0], camera="c2", sigma=0.1),
+            make_estimate([1.6, 0.0], camera="c3", sigma=0.8), make_estimate([-0.1, 0.0], camera="c4", sigma=0.1)]
+    groups = cluster_estimates(ests, cluster_distance=5.0, max_distance=1.65)
+    assert groups == [[0, 1, 3], [2]]
+    xy = np.array([e.xy for e in ests])
+    cov = np.array([e.cov for e in ests])
+    cams = np.arange(4)
+    assert reattach_singletons(groups, xy, cov, cams, 5.0, 1.65) == [[0, 1, 2, 3]]
+    # an orphan whose camera is already in the cluster is never joined
+    assert reattach_singletons(groups, xy, cov, np.array([0, 1, 0, 3]), 5.0, 1.65) == groups
