@@ -183,3 +183,33 @@ def test_live_survives_restart_kill_malformed_jitter_loss(scene, broker, tmp_pat
     late = [r for r in rows if r["time"] > t0 + 3.5 and r["cameras"]]
     assert late and all("c3" not in r["cameras"] for r in late), "c1 and c2 carry on after c3 was killed"
     assert np.isfinite([r["x"] for r in rows]).all()
+
+
+def test_aggregate_cli_with_authentication(scene, auth_broker, tmp_path):
+    from fuse_helpers import PASSWORD, USER
+
+    from occpos.camera.model import Camera
+    from occpos.estimate.body import BodyModel
+    from occpos.fuse.node import run_node
+
+    folder, cams, kps, _ = scene
+    out = tmp_path / "agg"
+    agg = subprocess.Popen([sys.executable, "-m", "occpos.cli", "aggregate", "--broker", auth_broker.url,
+                            "--topic", "occpos/+/people", "-o", str(out), "--username", USER, "--password", PASSWORD,
+                            "--fps", "10", "--duration", "9", "--cameras", "c1,c2", "--publish", "occpos/fused",
+                            "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_subscribed(out, timeout=8.0)
+    cfg = Config()
+    t0 = time.time() + 0.5
+    nodes = [threading.Thread(target=run_node, args=(Camera.load(c), k, auth_broker.url, cfg, BodyModel.default()),
+                              kwargs={"speed": 4.0, "username": USER, "password": PASSWORD, "start_at": t0,
+                                      "time_base": t0}) for c, k in zip(cams[:2], kps[:2], strict=True)]
+    for n in nodes:
+        n.start()
+    for n in nodes:
+        n.join(60)
+    stdout, stderr = agg.communicate(timeout=30)
+    assert agg.returncode == 0, stderr
+    assert "received 100 messages from 2 cameras" in stdout
+    rows = read_positions(out / "positions.csv")
+    assert rows and {"c1;c2"} & {r["cameras"] for r in rows}
