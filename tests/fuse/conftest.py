@@ -20,13 +20,20 @@ MOSQUITTO_PASSWD = shutil.which("mosquitto_passwd") or "/usr/bin/mosquitto_passw
 class Broker:
     """A Mosquitto process started by the test (``start``/``stop``/``restart`` keep the port)."""
 
-    def __init__(self, folder: Path, auth: bool) -> None:
+    def __init__(self, folder: Path, auth: bool, tls: bool = False) -> None:
         self.folder = folder
         self.port = free_port()
         self.auth = auth
+        self.tls = tls
         self.proc: subprocess.Popen | None = None
         lines = [f"listener {self.port} 127.0.0.1", "persistence false", "log_type error", "log_type warning",
                  f"log_dest file {folder / 'mosquitto.log'}"]
+        if tls:  # a self-signed certificate for 127.0.0.1, which is also the client's CA file
+            self.ca = folder / "cert.pem"
+            subprocess.run(["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout",
+                            str(folder / "key.pem"), "-out", str(self.ca), "-days", "1", "-subj", "/CN=127.0.0.1",
+                            "-addext", "subjectAltName=IP:127.0.0.1"], check=True, capture_output=True)
+            lines += [f"certfile {self.ca}", f"keyfile {folder / 'key.pem'}"]
         if os.geteuid() == 0:
             lines.append("user root")  # as root, mosquitto drops to user 'mosquitto', who cannot read tmp files
         if auth:
@@ -42,7 +49,7 @@ class Broker:
 
     @property
     def url(self) -> str:
-        return f"mqtt://127.0.0.1:{self.port}"
+        return f"{'mqtts' if self.tls else 'mqtt'}://127.0.0.1:{self.port}"
 
     def start(self) -> None:
         self.proc = subprocess.Popen([MOSQUITTO, "-c", str(self.conf)], stdout=subprocess.DEVNULL,
@@ -76,10 +83,12 @@ class Broker:
         self.start()
 
 
-def _broker(tmp_path_factory: pytest.TempPathFactory, auth: bool):
+def _broker(tmp_path_factory: pytest.TempPathFactory, auth: bool, tls: bool = False):
     if not Path(MOSQUITTO).exists():
         pytest.skip("mosquitto not installed (Debian package 'mosquitto'; scripts/setup.sh installs it)")
-    b = Broker(tmp_path_factory.mktemp("mosquitto"), auth)
+    if tls and not shutil.which("openssl"):
+        pytest.skip("openssl not installed (needed to make the test certificate)")
+    b = Broker(tmp_path_factory.mktemp("mosquitto"), auth, tls)
     b.start()
     return b
 
@@ -96,5 +105,13 @@ def broker(tmp_path_factory):
 def auth_broker(tmp_path_factory):
     """A fresh broker requiring user ``USER`` / ``PASSWORD``."""
     b = _broker(tmp_path_factory, auth=True)
+    yield b
+    b.stop()
+
+
+@pytest.fixture
+def tls_broker(tmp_path_factory):
+    """A broker with a TLS listener (self-signed certificate ``broker.ca``) and a password file."""
+    b = _broker(tmp_path_factory, auth=True, tls=True)
     yield b
     b.stop()

@@ -125,3 +125,23 @@ def test_publisher_never_raises_without_broker():
     t0 = time.monotonic()
     pub.close()
     assert time.monotonic() - t0 < 5
+
+
+def test_tls_with_ca_file(tls_broker):
+    cfg = _cfg()
+    sub = Subscriber(tls_broker.url, "occpos/#", cfg, username=USER, password=PASSWORD, tls_ca=str(tls_broker.ca))
+    assert sub.wait_connected(5)
+    time.sleep(0.2)
+    pub = EstimatePublisher(tls_broker.url, "tls-cam", cfg, username=USER, password=PASSWORD,
+                            tls_ca=str(tls_broker.ca), wait_connected=5)
+    pub.publish(7, 1.0, [make_estimate([1.0, 2.0], camera="tls-cam")])
+    got = _drain(sub, 1)
+    assert len(got) == 1 and decode_estimates(got[0].payload).frame == 7
+    pub.close()
+    sub.close()
+    # without the CA file the self-signed certificate is refused
+    untrusted = Subscriber(tls_broker.url, "occpos/#", cfg, username=USER, password=PASSWORD)
+    assert not untrusted.wait_connected(1.5)
+    untrusted.close()
+    with pytest.raises(InputError):
+        Subscriber(tls_broker.url, "occpos/#", cfg, tls_ca="/nonexistent/ca.pem")
