@@ -98,17 +98,22 @@ def fuse_groups(estimates: list[PersonEstimate], groups: list[list[int]], dist: 
     n = len(estimates)
     xy = np.array([e.xy for e in estimates], float).reshape(n, 2)
     info = inv2(np.array([e.cov for e in estimates], float).reshape(n, 2, 2))   # (N, 2, 2)
-    keep = np.ones(n, bool)
+    G = len(groups)
     labels = np.empty(n, int)
+    sizes = np.empty(G, int)
     for k, g in enumerate(groups):
         labels[g] = k
-        if len(g) >= 3:
-            sub = dist[np.ix_(g, g)]
-            medoid = int(np.argmin(sub.sum(axis=1)))
-            keep[g] = sub[medoid] <= gate
-            keep[g[medoid]] = True
+        sizes[k] = len(g)
+    # medoid of every group at once: least summed distance to its own group's members
+    same = labels[:, None] == labels[None, :]
+    score = np.where(same, dist, 0.0).sum(axis=1)                                 # (N,)
+    order = np.lexsort((score, labels))                                           # by group, then score
+    first = np.r_[0, np.flatnonzero(np.diff(labels[order])) + 1]
+    medoid = np.empty(G, int)
+    medoid[labels[order[first]]] = order[first]
+    keep = (dist[np.arange(n), medoid[labels]] <= gate) | (sizes[labels] < 3)
+    keep[medoid] = True
     w = info * keep[:, None, None]
-    G = len(groups)
     info_sum = np.stack([np.bincount(labels, w[:, i, j], G) for i in (0, 1) for j in (0, 1)],
                         axis=1).reshape(G, 2, 2)                                 # sum C_i^-1 per group
     wx = np.einsum("nij,nj->ni", w, xy)
