@@ -213,3 +213,32 @@ def test_aggregate_cli_with_authentication(scene, auth_broker, tmp_path):
     assert "received 100 messages from 2 cameras" in stdout
     rows = read_positions(out / "positions.csv")
     assert rows and {"c1;c2"} & {r["cameras"] for r in rows}
+
+
+def test_occpos_track_publish_feeds_the_aggregator(scene, broker, tmp_path):
+    """The real edge node: `occpos track --keypoints ... --publish mqtt://...` (TRACK engineer's command using
+    this package's EstimatePublisher) for two cameras, fused live."""
+    folder, cams, kps, _ = scene
+    cfg = Config()
+    cfg.fuse.max_latency = 5.0  # the two processes start at different times and publish as fast as they can
+    th, stop, result = _start_aggregator(broker.url, tmp_path / "live", cfg, expected=["c1", "c2"])
+    _wait_subscribed(tmp_path / "live")
+    procs = [subprocess.Popen([sys.executable, "-m", "occpos.cli", "track", "--camera", str(c), "--keypoints", str(k),
+                               "-o", str(tmp_path / c.stem), "--no-map", "--quiet",
+                               "--publish", f"{broker.url}/occpos/{c.stem}/people"],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for c, k in zip(cams[:2], kps[:2], strict=True)]
+    for p in procs:
+        _, err = p.communicate(timeout=120)
+        assert p.returncode == 0, err
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        out = tmp_path / "live" / "fused.jsonl"
+        if out.exists() and sum(1 for _ in out.open()) >= 48:
+            break
+        time.sleep(0.2)
+    stop.set()
+    th.join(30)
+    assert result["received"] == 100 and sum(result["dropped"].values()) == 0
+    rows = read_positions(tmp_path / "live" / "positions.csv")
+    assert any(r["cameras"] == "c1;c2" for r in rows)
