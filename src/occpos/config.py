@@ -106,6 +106,10 @@ class FuseConfig:
     joint_height: bool = p(True, "-", "joint: also solve the person height when 2+ cameras see them")
     common_sigma: float = p(0.03, "m", "error shared by all cameras (pose, sway, body model) added to the fused "
                             "covariance; 0.03 makes the fused chi^2 honest on the bench scene (measured)")
+    cluster_sigma: float = p(0.10, "m", "added (per axis) to each estimate's covariance in the clustering "
+                             "distance only: per-camera model errors the covariances miss (0.1: +0.09 MODA on "
+                             "the bench scenes, measured; people < ~0.8 m apart seen by different single "
+                             "cameras then merge)")
     reattach: bool = p(True, "-", "join single-camera clusters to the multi-camera cluster whose fused "
                        "estimate they agree with (complete linkage leaves such orphans)")
     sync_reference: str = p("frame", "-", "Algorithm 1 row 20: 'frame' centres the next window one frame after "
