@@ -74,9 +74,11 @@ def fuse_window(estimates: list[PersonEstimate], cfg: Any, cameras: dict[str, Ca
     cov = np.array([e.cov for e in estimates], dtype=np.float64).reshape(n, 2, 2)
     codes: dict[str, int] = {}
     cams = np.array([codes.setdefault(e.camera, len(codes)) for e in estimates])
-    groups, dist = cluster_arrays(xy, cov, cams, fc.cluster_distance, fc.max_distance)
+    # per-camera covariances miss model errors (pose, body shape): a floor in the clustering distance only
+    ccov = cov + np.eye(2) * fc.cluster_sigma ** 2 if fc.cluster_sigma > 0 else cov
+    groups, dist = cluster_arrays(xy, ccov, cams, fc.cluster_distance, fc.max_distance)
     if fc.reattach:
-        groups = reattach_singletons(groups, xy, cov, cams, fc.cluster_distance, fc.max_distance)
+        groups = reattach_singletons(groups, xy, ccov, cams, fc.cluster_distance, fc.max_distance)
     if not (fc.joint and body is not None and cameras):
         return fuse_groups(estimates, groups, dist, fc.gate, fc.common_sigma)
     out = []
