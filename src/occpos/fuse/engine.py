@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -304,13 +304,3 @@ class FusionEngine:
             s["sync"] = self.sync.stats.to_dict()
         s["tracks"] = len(self.tracker.summaries())
         return s
-
-
-@dataclass
-class FrameCollector:
-    """Collects fused frames (tests / benchmarks)."""
-
-    frames: list[FusedFrame] = field(default_factory=list)
-
-    def extend(self, ff: list[FusedFrame]) -> None:
-        self.frames.extend(ff)
