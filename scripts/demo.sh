@@ -32,7 +32,8 @@ if [ -z "$VIDEO" ] && [ -f "$DEB_VIDEO" ]; then
 fi
 if [ -n "$VIDEO" ]; then
   echo "demo: tracking $VIDEO -> $OUT" >&2
-  "$OCC" track "$VIDEO" --camera calib/pets2009_view001.yaml -o "$OUT" --video --map "$@"
+  # PETS S2.L1 was recorded at 7 frames/s although the AVI header says 10: timestamps (and speeds) use 7
+  "$OCC" track "$VIDEO" --camera calib/pets2009_view001.yaml -o "$OUT" --fps 7 --video --map "$@"
 else
   echo "demo: the PETS video is not available here; running the synthetic scene scenes/crossing.yaml instead" >&2
   "$OCC" simulate scenes/crossing.yaml -o "$OUT/sim" --seed 0
