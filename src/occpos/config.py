@@ -200,20 +200,9 @@ def load_config(path: str | Path | None) -> Config:
     """Read a YAML config file (or return the defaults for ``None``)."""
     if path is None:
         return Config()
-    import yaml
+    from occpos.yamlio import read_yaml
 
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read config file ({exc.strerror})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f":{mark.line + 1}" if mark is not None else ""
-        raise InputError(f"{path}{line}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
-    return config_from_dict(data, str(path))
+    return config_from_dict(read_yaml(path, "config file"), str(path))
 
 
 def format_config(cfg: Config) -> str:

@@ -107,15 +107,9 @@ def load_camera(path: str | Path, name: str | None = None) -> Camera:
 
 
 def load_occpos_yaml(path: Path) -> Camera:
-    import yaml
+    from occpos.yamlio import read_yaml
 
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f":{mark.line + 1}" if mark is not None else ""
-        raise InputError(f"{path}{line}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
-    return camera_from_dict(data, path)
+    return camera_from_dict(read_yaml(path, "camera file"), path)
 
 
 def camera_from_dict(data: Any, path: Path | str = "<camera>") -> Camera:

@@ -104,20 +104,9 @@ class BodyModel:
     @classmethod
     def load(cls, path: str | Path) -> BodyModel:
         """Read an ``occpos-body/1`` YAML file; every problem is an :class:`InputError` naming the field."""
-        import yaml
+        from occpos.yamlio import read_yaml
 
-        path = Path(path)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise InputError(f"{path}: cannot read body model ({exc.strerror})") from None
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            mark = getattr(exc, "problem_mark", None)
-            line = f":{mark.line + 1}" if mark is not None else ""
-            raise InputError(f"{path}{line}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
-        return cls.from_dict(data, str(path))
+        return cls.from_dict(read_yaml(path, "body model"), str(path))
 
     @classmethod
     def from_dict(cls, data: Any, source: str = "<body>") -> BodyModel:

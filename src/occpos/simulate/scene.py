@@ -350,17 +350,7 @@ def parse_scene(data: Any, source: str | Path = "<scene>", base: Path | None = N
 
 def load_scene(path: str | Path) -> Scene:
     """Read and validate a scene YAML file."""
-    import yaml
+    from occpos.yamlio import read_yaml
 
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read scene file ({exc.strerror})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        line = f":{mark.line + 1}" if mark is not None else ""
-        raise InputError(f"{path}{line}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
-    return parse_scene(data, path, path.parent)
+    return parse_scene(read_yaml(path, "scene file"), path, path.parent)
