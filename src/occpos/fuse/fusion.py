@@ -13,7 +13,8 @@ Two methods:
   ``(x, y)`` and (optionally) the person height ``h``; each keypoint ``k`` of camera ``c`` is predicted at the
   3D point ``(x + b_k, y + b'_k, r_k h)`` (body-model ratio ``r_k`` and floor bias ``b_k``; thesis eqs. 4.7-4.8
   put the keypoint's floor point at ``feet + b_k``) and compared with the observed, undistorted keypoint
-  (seed 004's multi-view confidence-weighted reprojection error, applied to the height model). A Gaussian prior
+  (seed 004's multi-view confidence-weighted reprojection error, applied to the height model), each residual
+  weighted by confidence / (pixel noise^2 + (body scatter / depth)^2). A Gaussian prior
   on ``h`` (the cameras' height estimates) keeps it defined for one camera; with two or more views the height
   becomes observable, which removes the per-camera errors that a wrong height causes (xy error ~ dh / tan
   elevation, GUIDE section 3) instead of averaging them.
@@ -210,7 +211,11 @@ def fuse_joint(members: list[PersonEstimate], cameras: dict[str, Camera], body: 
         obs.append(n)
         ratio.append(body.ratios[ok])
         bias.append(body.biases[ok])
-        wgt.append(body.weights[ok] * np.maximum(kp[ok, 2], conf_floor) / sig2)
+        # inverse variance of each residual (pixel noise + body scatter at its depth) times the confidence;
+        # body.weights only select the keypoints: they are the per-camera estimator's floor-point weights, and
+        # multiplying them in as well double-counts the scatter (measured: joint 0.047 -> 0.039 m, below the
+        # weighted mean's 0.042 m on the bench scene)
+        wgt.append(np.maximum(kp[ok, 2], conf_floor) / sig2)
     if not obs or sum(len(o) for o in obs) < 2:
         return start
     R, t, uv = np.concatenate(rows_R), np.concatenate(rows_t), np.concatenate(obs)
