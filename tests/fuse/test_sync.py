@@ -108,3 +108,14 @@ def test_jitter_within_window_keeps_pairs_and_gap_is_skipped():
     assert len(macros) == 50
     assert all(len(m.messages) == 3 for m in macros)
     assert sync.stats.empty_skipped >= 1
+
+
+def test_queue_of_a_camera_far_ahead_is_bounded():
+    from occpos.fuse.sync import MAX_QUEUE
+
+    sync = TimeSync(eps=0.05)
+    sync.push(msg("a", 0, 0.0))
+    for k in range(MAX_QUEUE + 50):  # clock one hour ahead: never in a window, kept as "future"
+        sync.push(msg("b", k, 3600.0 + k / 10))
+    assert len(sync.queues["b"]) == MAX_QUEUE
+    assert sync.stats.total("overflow") == 50

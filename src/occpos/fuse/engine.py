@@ -183,7 +183,13 @@ class FusionEngine:
         if self.sync is None:
             self._pre.append(msg)
         else:
+            before = self.sync.stats.late.get(msg.camera, 0)
             self.sync.push(msg)
+            late = self.sync.stats.late.get(msg.camera, 0)
+            if late != before and late in (1, 10, 100, 1000, 10000):
+                self._event(f"camera {msg.camera}: {late} message(s) arrived after their window closed "
+                            f"(delay over fuse.max_latency = {self.cfg.fuse.max_latency:g} s, or its clock is "
+                            "behind the others')")
 
     def _event(self, text: str) -> None:
         self.events.append(text)

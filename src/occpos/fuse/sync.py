@@ -32,6 +32,8 @@ from dataclasses import dataclass, field
 from occpos.fuse.messages import CameraMessage
 
 _SEEN_FRAMES = 256  # frames remembered per camera for duplicate detection (~25 s at 10 fps; measured plenty)
+MAX_QUEUE = 1000    # messages kept per camera (100 s at 10 fps): a camera whose clock runs far ahead cannot
+                    # grow memory without bound; the oldest are dropped and counted as 'overflow'
 
 
 @dataclass
@@ -44,6 +46,7 @@ class SyncStats:
     late: dict[str, int] = field(default_factory=dict)       # arrived already older than the window
     duplicate: dict[str, int] = field(default_factory=dict)  # (camera, frame) seen before
     out_of_order: dict[str, int] = field(default_factory=dict)  # arrived before an older message of its camera
+    overflow: dict[str, int] = field(default_factory=dict)   # dropped because the camera's queue was full
     macro: int = 0
     empty_skipped: int = 0
 
@@ -61,7 +64,8 @@ class SyncStats:
 
     def to_dict(self) -> dict:
         return {"pushed": self.pushed, "used": self.used, "obsolete": self.obsolete, "late": self.late,
-                "duplicate": self.duplicate, "out_of_order": self.out_of_order, "macro_messages": self.macro,
+                "duplicate": self.duplicate, "out_of_order": self.out_of_order, "overflow": self.overflow,
+                "macro_messages": self.macro,
                 "empty_windows_skipped": self.empty_skipped, "discarded_fraction": self.discarded_fraction()}
 
 
@@ -126,6 +130,9 @@ class TimeSync:
             self.stats.add("out_of_order", cam)
         self._newest[cam] = max(msg.time, self._newest.get(cam, msg.time))
         bisect.insort(q, (msg.time, msg.frame, msg))
+        if len(q) > MAX_QUEUE:
+            del q[0]
+            self.stats.add("overflow", cam)
         return True
 
     def add_camera(self, camera: str) -> None:
