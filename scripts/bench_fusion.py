@@ -219,14 +219,15 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _publisher_proc(url: str, n_cameras: int, n_people: int, n_frames: int, ready, go) -> None:
+def _publisher_proc(url: str, n_cameras: int, n_people: int, n_frames: int, ready, go,
+                    keypoints: bool = True) -> None:
     from occpos.config import Config
     from occpos.fuse.messages import encode_estimates
     from occpos.fuse.mqtt import EstimatePublisher
 
     cfg = Config()
     msgs = synthetic_messages(n_cameras, n_people, n_frames)
-    payloads = [(m.camera, encode_estimates(m.camera, m.frame, m.time, m.estimates, include_keypoints=True))
+    payloads = [(m.camera, encode_estimates(m.camera, m.frame, m.time, m.estimates, include_keypoints=keypoints))
                 for m in msgs]
     pubs = {f"cam{c:02d}": EstimatePublisher(url, f"cam{c:02d}", cfg.mqtt, wait_connected=10)
             for c in range(n_cameras)}
@@ -270,7 +271,8 @@ def mqtt_throughput(args: argparse.Namespace) -> dict:
         time.sleep(1.0)  # subscribed
         ctx = mp.get_context("spawn")
         ready, go = ctx.Event(), ctx.Event()
-        proc = ctx.Process(target=_publisher_proc, args=(url, args.cameras, args.people, args.frames, ready, go))
+        proc = ctx.Process(target=_publisher_proc,
+                           args=(url, args.cameras, args.people, args.frames, ready, go, not args.no_keypoints))
         proc.start()
         if not ready.wait(300):
             raise RuntimeError("publisher process not ready")
@@ -289,6 +291,7 @@ def mqtt_throughput(args: argparse.Namespace) -> dict:
         th.join(30)
         proc.join(30)
         return {"cameras": args.cameras, "people": args.people, "frames_published": args.frames,
+                "keypoints_in_messages": not args.no_keypoints,
                 "fused_frames": result.get("fused_frames"), "received": result.get("received"),
                 "wall_s": wall, "macro_per_s": (result.get("fused_frames") or 0) / wall,
                 "messages_per_s": (result.get("received") or 0) / wall,
@@ -312,6 +315,7 @@ def main() -> None:
     ap.add_argument("--cameras", type=int, default=10)
     ap.add_argument("--people", type=int, default=10)
     ap.add_argument("--json", type=Path, default=None, help="write the result here")
+    ap.add_argument("--no-keypoints", action="store_true", help="mqtt: messages without keypoints")
     args = ap.parse_args()
     fn = {"accuracy": accuracy, "throughput": throughput, "mqtt": mqtt_throughput, "scaling": scaling}[args.what]
     res = fn(args)
