@@ -1,0 +1,354 @@
+"""Track-guided adaptive pose: a full pass every N frames, high-resolution crops around known people in between.
+
+The pose model's cost grows with the number of input pixels (measured here, yolo11n-pose fp32, 2 threads:
+1280x704 ~105 ms, 192x256 ~6 ms, i.e. ~0.12 ms per 1000 input pixels, ~1 ms fixed per call). Between two full
+passes over the region of interest, :class:`AdaptivePoseRunner` only looks at crops around the people found in the
+previous frame(s), each box widened by a motion margin, processed at the SAME scale as the full-frame pass
+(:meth:`PoseModel.full_frame_scale`: the same pixels per person, hence the same small-person accuracy), and merges
+the crops' detections in original pixels with NMS.
+
+Detection latency of a NEW person (machine safety: state it plainly): a person who enters the view outside every
+crop is found at the next full pass, at most ``full_every - 1`` frames later, i.e. ``(full_every - 1) / fps``
+seconds (N = 5 at 15 frames/s: 0.27 s; at PETS' 7 frames/s: 0.57 s); :attr:`new_person_latency_frames`. A
+person who walks into another person's crop may be found earlier. ``full_every = 1`` is the plain full pass.
+
+Safeguards, each one a full pass on the next frame or a second look in the same frame:
+
+- a detection touching a crop side that is not the ROI's own border (the person sticks out of the crop) is looked
+  at again in the same frame with a crop around that detection, widened twice as much; still cut -> dropped and a
+  full pass is run on the next frame;
+- when the crops would cover more than ``max_crop_fraction`` of the ROI, the full pass is run instead (cheaper);
+- :meth:`request_full` (e.g. by a tracker that lost a track or is uncertain) forces a full pass on the next call;
+- a person missed in one frame (occlusion) keeps a crop, widened with its age, for ``hold_frames`` frames.
+
+Example::
+
+    model = PoseModel(imgsz=(1280, 960))
+    runner = AdaptivePoseRunner(model, full_every=5, roi=(0, 91, 768, 511))
+    for image in frames:
+        people = runner(image)            # list[Person] in original pixels, as PoseModel returns
+        runner.last_stats.kind            # "full" or "crops"
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from occpos.errors import InputError
+from occpos.pose.decode import nms_boxes
+from occpos.pose.keypoints import FrameKeypoints, Person
+
+__all__ = ["AdaptivePoseRunner", "AdaptiveStats", "expand_boxes", "maybe_adaptive", "merge_rects"]
+
+Rect = tuple[int, int, int, int]
+
+# Defaults (PETS S2.L1 at 7 frames/s, 768x576: people 56-123 px tall, 17-48 px wide, measured from the annotations
+# in PETS2009-S2L1-cropped.xml; walking ~1.5 m/s = ~0.2 m = ~12 % of body height per frame).
+DEFAULT_MARGIN_PX = 16      # px: fixed margin on every side (detector context; also the ROI margin's value)
+DEFAULT_MARGIN_FRAC = 0.3   # of the box height, per side: motion between frames (~12 %) + context, x2 safety
+DEFAULT_MIN_CROP_PX = 64    # px: smallest crop side in original pixels (tiny crops lack context)
+DEFAULT_HOLD_FRAMES = 2     # frames a person missed by the crops keeps its crop (short occlusions)
+DEFAULT_MAX_CROP_FRACTION = 0.6  # crops covering more of the ROI than this: run the full pass instead
+EDGE_PX = 2.0               # px: a box this close to an inner crop side is cut by the crop
+
+
+@dataclass
+class AdaptiveStats:
+    """What one call did.
+
+    Attributes:
+        index: call number (0-based).
+        kind: "full" (whole ROI) or "crops".
+        reason: why a full pass ran ("first", "periodic", "requested", "cut", "crowded"), "" for crops (with no
+            known people a crops frame runs no inference at all).
+        crops: (x0, y0, x1, y1) original-pixel regions run (the ROI for a full pass), retries included.
+        retries: crops re-run around cut detections.
+        input_pixels: network input pixels processed in total, before stride padding (the cost driver).
+        people: people returned.
+        seconds: wall-clock time of the call (preprocess + inference + postprocess + merging).
+        inference_s: onnxruntime time within it.
+    """
+
+    index: int
+    kind: str
+    reason: str = ""
+    crops: list[Rect] = field(default_factory=list)
+    retries: int = 0
+    input_pixels: int = 0
+    people: int = 0
+    seconds: float = 0.0
+    inference_s: float = 0.0
+
+
+def expand_boxes(boxes: np.ndarray, margin_px: float | np.ndarray, margin_frac: float | np.ndarray,
+                 min_side: float, region: Rect) -> np.ndarray:
+    """(M, 4) xyxy boxes -> (M, 4) int crops: widened by ``margin_px + margin_frac * box height`` per side.
+
+    Sides shorter than ``min_side`` grow about the centre; the result is clipped to ``region`` (x1, y1
+    exclusive). ``margin_px`` / ``margin_frac`` may be (M,) arrays (per-box margins).
+    """
+    b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    h = b[:, 3] - b[:, 1]
+    m = np.asarray(margin_px, dtype=np.float64) + np.asarray(margin_frac, dtype=np.float64) * h
+    out = b + np.c_[-m, -m, m, m]
+    c = (out[:, :2] + out[:, 2:]) / 2
+    half = np.maximum((out[:, 2:] - out[:, :2]) / 2, min_side / 2)
+    out = np.c_[c - half, c + half]
+    out = np.c_[np.floor(out[:, :2]), np.ceil(out[:, 2:])]
+    rx0, ry0, rx1, ry1 = region
+    out[:, 0::2] = np.clip(out[:, 0::2], rx0, rx1)
+    out[:, 1::2] = np.clip(out[:, 1::2], ry0, ry1)
+    return out.astype(np.int64)
+
+
+def merge_rects(rects: np.ndarray) -> list[Rect]:
+    """(M, 4) int rectangles -> overlapping ones replaced by their bounding box, repeated until none overlap.
+
+    The few crops of a frame (one per person) are merged so that nobody is seen twice at the cost of two crops;
+    O(M^2) per round on M < ~30 rectangles (not a hot path: one frame, a handful of people).
+    """
+    rs = [tuple(int(v) for v in r) for r in np.asarray(rects).reshape(-1, 4) if r[2] > r[0] and r[3] > r[1]]
+    merged = True
+    while merged and len(rs) > 1:
+        merged = False
+        a = np.array(rs, dtype=np.int64)
+        ov = (np.maximum(a[:, None, 0], a[None, :, 0]) < np.minimum(a[:, None, 2], a[None, :, 2])) & \
+             (np.maximum(a[:, None, 1], a[None, :, 1]) < np.minimum(a[:, None, 3], a[None, :, 3]))
+        np.fill_diagonal(ov, False)
+        if ov.any():
+            i, j = np.argwhere(ov)[0]
+            u = (min(rs[i][0], rs[j][0]), min(rs[i][1], rs[j][1]), max(rs[i][2], rs[j][2]), max(rs[i][3], rs[j][3]))
+            rs = [r for k, r in enumerate(rs) if k not in (i, j)] + [u]
+            merged = True
+    return rs
+
+
+def _cut_mask(boxes: np.ndarray, crop: Rect, region: Rect, edge: float = EDGE_PX) -> np.ndarray:
+    """(M, 4) boxes found in ``crop`` -> (M,) bool: touching a crop side that is not on the region's border."""
+    x0, y0, x1, y1 = crop
+    inner = np.array([x0 > region[0], y0 > region[1], x1 < region[2], y1 < region[3]])
+    touch = np.c_[boxes[:, 0] <= x0 + edge, boxes[:, 1] <= y0 + edge,
+                  boxes[:, 2] >= x1 - edge, boxes[:, 3] >= y1 - edge]
+    return np.any(touch & inner[None, :], axis=1)
+
+
+class AdaptivePoseRunner:
+    """Full ROI pass every ``full_every`` frames, crops around known people in between (see module docstring).
+
+    Args:
+        model: a :class:`~occpos.pose.model.PoseModel` with a dynamic input size (crops are processed at the
+            full-frame scale); a static-shape model is an InputError.
+        full_every: N >= 1: a full pass every N calls (1 = every frame, the plain model).
+        roi: (x0, y0, x1, y1) pixels of the full pass (None = whole frame); crops stay inside it.
+        margin_px, margin_frac: crop margin per side = ``margin_px + margin_frac * box height`` (pixels), times
+            ``1 + age`` for a person not seen for ``age`` frames.
+        min_crop_px: smallest crop side in original pixels.
+        hold_frames: frames a person missed by the crops keeps its crop.
+        max_crop_fraction: crops covering more than this fraction of the ROI -> full pass instead.
+
+    Attributes:
+        last_stats: :class:`AdaptiveStats` of the last call.
+        totals: counts over all calls: frames, full, crops, retries, input_pixels, seconds.
+    """
+
+    def __init__(self, model: Any, full_every: int = 5, roi: Rect | None = None,
+                 margin_px: float = DEFAULT_MARGIN_PX, margin_frac: float = DEFAULT_MARGIN_FRAC,
+                 min_crop_px: int = DEFAULT_MIN_CROP_PX, hold_frames: int = DEFAULT_HOLD_FRAMES,
+                 max_crop_fraction: float = DEFAULT_MAX_CROP_FRACTION) -> None:
+        if int(full_every) < 1:
+            raise InputError(f"adaptive pose: full_every must be >= 1 frame, got {full_every}")
+        if not getattr(model, "dynamic", True):
+            raise InputError(f"adaptive pose: {getattr(model, 'path', 'model')} has a fixed input size; crops "
+                             "need a dynamic-shape model")
+        if margin_px < 0 or margin_frac < 0 or min_crop_px < 1 or hold_frames < 0 or not 0 < max_crop_fraction:
+            raise InputError("adaptive pose: margins, hold_frames must be >= 0, min_crop_px >= 1, "
+                             "max_crop_fraction > 0")
+        self.model = model
+        self.full_every = int(full_every)
+        self.roi = tuple(int(v) for v in roi) if roi is not None else None
+        self.margin_px, self.margin_frac = float(margin_px), float(margin_frac)
+        self.min_crop_px, self.hold_frames = int(min_crop_px), int(hold_frames)
+        self.max_crop_fraction = float(max_crop_fraction)
+        self._memory = np.zeros((0, 4))      # (M, 4) boxes of known people, original pixels
+        self._age = np.zeros(0, dtype=int)   # (M,) frames since each was last detected
+        self._since_full: int | None = None  # calls since the last full pass (None: none yet)
+        self._force: str = ""
+        self._calls = 0
+        self.last_stats = AdaptiveStats(index=-1, kind="none")
+        self.totals = {"frames": 0, "full": 0, "crops": 0, "retries": 0, "input_pixels": 0, "seconds": 0.0}
+
+    @classmethod
+    def from_config(cls, model: Any, cfg: Any, roi: Rect | None = None) -> AdaptivePoseRunner:
+        """From the ``pose`` section (``adaptive`` = N >= 1, ``adaptive_margin``, ``adaptive_margin_frac``,
+        ``adaptive_hold``)."""
+        return cls(model, full_every=int(cfg.adaptive), roi=roi, margin_px=cfg.adaptive_margin,
+                   margin_frac=cfg.adaptive_margin_frac, hold_frames=cfg.adaptive_hold)
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def new_person_latency_frames(self) -> int:
+        """Most frames between a new person's first appearance (outside all crops) and its detection."""
+        return self.full_every - 1
+
+    def request_full(self, reason: str = "requested") -> None:
+        """Run the full pass on the next call (e.g. a tracker lost a track or its uncertainty grew)."""
+        self._force = self._force or reason
+
+    def reset(self) -> None:
+        """Forget the known people (new source, seek): the next call runs the full pass."""
+        self._memory, self._age, self._since_full, self._force = np.zeros((0, 4)), np.zeros(0, dtype=int), None, ""
+
+    def _region(self, size: tuple[int, int], roi: Rect | None) -> Rect:
+        w, h = size
+        r = roi if roi is not None else self.roi
+        if r is None:
+            return 0, 0, w, h
+        x0, y0, x1, y1 = max(int(r[0]), 0), max(int(r[1]), 0), min(int(r[2]), w), min(int(r[3]), h)
+        if x1 - x0 < 2 or y1 - y0 < 2:
+            raise InputError(f"adaptive pose roi {tuple(r)}: does not overlap the {w}x{h} image")
+        return x0, y0, x1, y1
+
+    def _run(self, image: np.ndarray, rect: Rect, st: AdaptiveStats) -> list[Person]:
+        people = self.model(image, rect)  # PoseModel: a crop runs at the full-frame scale
+        lt = self.model.last_timing
+        st.inference_s += lt.get("inference", 0.0)
+        st.crops.append(rect)
+        s = self.model.full_frame_scale((image.shape[1], image.shape[0]))
+        st.input_pixels += int(round((rect[2] - rect[0]) * s)) * int(round((rect[3] - rect[1]) * s))
+        return people
+
+    # --------------------------------------------------------------------- call
+    def __call__(self, image_bgr: np.ndarray, roi: Rect | None = None) -> list[Person]:
+        """(H, W, 3) uint8 BGR -> people, keypoints (17, 3) and bbox in original pixels (as PoseModel).
+
+        ``roi`` overrides the constructor's ROI (kept for later calls), so the runner is a drop-in for
+        ``PoseModel.__call__``.
+        """
+        t0 = time.perf_counter()
+        h, w = image_bgr.shape[:2]
+        if roi is not None:
+            self.roi = tuple(int(v) for v in roi)
+        region = self._region((w, h), roi)
+        st = AdaptiveStats(index=self._calls, kind="crops")
+        reason = self._force
+        if self._since_full is None:
+            reason = "first"
+        elif not reason and self._since_full + 1 >= self.full_every:
+            reason = "periodic"
+        crops: list[Rect] = []
+        if not reason and len(self._memory):
+            rects = expand_boxes(self._memory, self.margin_px * (1 + self._age),
+                                 self.margin_frac * (1 + self._age), self.min_crop_px, region)
+            crops = merge_rects(rects)
+            area = sum((c[2] - c[0]) * (c[3] - c[1]) for c in crops)
+            if area > self.max_crop_fraction * (region[2] - region[0]) * (region[3] - region[1]):
+                reason = "crowded"
+        if reason:
+            st.kind, st.reason = "full", reason
+            people = self._run(image_bgr, region, st)
+            self._since_full = 0
+        else:
+            people = self._crops(image_bgr, crops, region, st)
+            self._since_full = (self._since_full or 0) + 1
+        self._force = "" if reason else self._force
+        self._remember(people)
+        st.people = len(people)
+        st.seconds = time.perf_counter() - t0
+        self.last_stats = st
+        self._calls += 1
+        tot = self.totals
+        tot["frames"] += 1
+        tot["full" if st.kind == "full" else "crops"] += 1
+        tot["retries"] += st.retries
+        tot["input_pixels"] += st.input_pixels
+        tot["seconds"] += st.seconds
+        return people
+
+    def _crops(self, image: np.ndarray, crops: list[Rect], region: Rect, st: AdaptiveStats) -> list[Person]:
+        """Run the crops, look again around cut detections, merge everything with NMS in original pixels."""
+        found: list[Person] = []
+        cut: list[np.ndarray] = []
+        for rect in crops:
+            ps = self._run(image, rect, st)
+            if not ps:
+                continue
+            boxes = np.array([p.bbox for p in ps])
+            bad = _cut_mask(boxes, rect, region)
+            found += [p for p, b in zip(ps, bad, strict=True) if not b]
+            cut += [boxes[k] for k in np.flatnonzero(bad)]
+        if cut:
+            retry = expand_boxes(np.array(cut), 2 * self.margin_px, 2 * self.margin_frac, self.min_crop_px, region)
+            for rect in merge_rects(retry):
+                st.retries += 1
+                ps = self._run(image, rect, st)
+                if not ps:
+                    continue
+                bad = _cut_mask(np.array([p.bbox for p in ps]), rect, region)
+                found += [p for p, b in zip(ps, bad, strict=True) if not b]
+                if bad.any():
+                    self.request_full("cut")
+        if len(found) > 1:
+            boxes = np.array([p.bbox for p in found])
+            keep = nms_boxes(boxes, np.array([p.score for p in found]), self.model.iou)
+            found = [found[k] for k in keep]
+        return found
+
+    def _remember(self, people: list[Person]) -> None:
+        """Known people := this frame's detections (age 0) + earlier ones not re-found, aged, up to hold_frames."""
+        new = np.array([p.bbox for p in people], dtype=np.float64).reshape(-1, 4)
+        old, age = self._memory, self._age + 1
+        if len(old) and len(new):
+            lt = np.maximum(old[:, None, :2], new[None, :, :2])
+            rb = np.minimum(old[:, None, 2:], new[None, :, 2:])
+            inter = np.prod(np.clip(rb - lt, 0, None), axis=2)
+            area_o = np.prod(old[:, 2:] - old[:, :2], axis=1)
+            area_n = np.prod(new[:, 2:] - new[:, :2], axis=1)
+            iou = inter / (area_o[:, None] + area_n[None, :] - inter + 1e-12)
+            seen = iou.max(axis=1) > 0.1  # 0.1: any overlap with a new box = the same person moved (PETS motion)
+            old, age = old[~seen], age[~seen]
+        keep = age <= self.hold_frames
+        self._memory = np.concatenate([new, old[keep]])
+        self._age = np.concatenate([np.zeros(len(new), dtype=int), age[keep]])
+
+    # ----------------------------------------------------- PoseModel drop-ins
+    def frame_keypoints(self, image_bgr: np.ndarray, frame: int = 0, time_s: float = 0.0,
+                        source: str | None = None, roi: Rect | None = None) -> FrameKeypoints:
+        """Run on one frame and wrap the people in a :class:`FrameKeypoints` (as PoseModel.frame_keypoints)."""
+        h, w = image_bgr.shape[:2]
+        return FrameKeypoints(frame=frame, time=time_s, width=w, height=h, people=self(image_bgr, roi),
+                              source=source)
+
+    @property
+    def last_timing(self) -> dict[str, float]:
+        """Seconds of the last call: ``inference`` (onnxruntime) and ``total``."""
+        return {"inference": self.last_stats.inference_s, "total": self.last_stats.seconds}
+
+    @property
+    def sha256(self) -> str:
+        return self.model.sha256
+
+    @property
+    def path(self) -> Any:
+        return self.model.path
+
+    def info(self) -> dict:
+        """The model's info plus the adaptive settings."""
+        d = dict(self.model.info())
+        d["adaptive"] = {"full_every": self.full_every, "margin_px": self.margin_px, "margin_frac": self.margin_frac,
+                         "min_crop_px": self.min_crop_px, "hold_frames": self.hold_frames,
+                         "max_crop_fraction": self.max_crop_fraction,
+                         "new_person_latency_frames": self.new_person_latency_frames}
+        return d
+
+
+def maybe_adaptive(model: Any, cfg: Any, roi: Rect | None = None) -> Any:
+    """``model`` wrapped in an :class:`AdaptivePoseRunner` when ``cfg.adaptive`` >= 1 (``pose`` section), else
+    ``model`` itself; both are called as ``f(image, roi)`` and have ``frame_keypoints``, ``info``, ``sha256``."""
+    n = int(getattr(cfg, "adaptive", 0) or 0)
+    if n < 0:
+        raise InputError(f"pose.adaptive: expected N >= 0 frames (0 = off), got {n}")
+    return AdaptivePoseRunner.from_config(model, cfg, roi) if n >= 1 else model
