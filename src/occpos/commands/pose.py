@@ -50,6 +50,9 @@ def pose(
                               "(default) or exactly to --imgsz."),
     fps: float = typer.Option(None, "--fps", help="Frame rate in frames/s for image folders, or to override "
                               "a video header."),
+    adaptive: int = typer.Option(None, "--adaptive", min=0, help="Full ROI pass every N frames, crops around "
+                                 "the people already found in between (faster; a NEW person is found up to N-1 "
+                                 "frames late); 0 = off (default 0)."),
     config: Path = typer.Option(None, "--config", help="occpos config YAML (section 'pose'); options given "
                                 "here override it."),
 ) -> None:
@@ -60,6 +63,7 @@ def pose(
     import time
 
     from occpos.errors import InputError
+    from occpos.pose.adaptive import maybe_adaptive
     from occpos.pose.keypoints import FrameKeypoints, KeypointsWriter
     from occpos.pose.model import PoseModel, parse_imgsz
     from occpos.pose.roi import parse_floor_area, parse_roi, resolve_roi
@@ -71,7 +75,8 @@ def pose(
         imgsz=list(parse_imgsz(imgsz, "--imgsz")) if imgsz else None,
         roi=list(parse_roi(roi)) if roi else None, conf=conf, iou=iou, keypoint_conf=keypoint_conf,
         intra_op_threads=threads, rect=rect,
-        floor_area=list(parse_floor_area(floor_area)) if floor_area else None, roi_max_height=max_height)
+        floor_area=list(parse_floor_area(floor_area)) if floor_area else None, roi_max_height=max_height,
+        adaptive=adaptive)
     pc = cfg.pose
     if pc.floor_area and camera is None:
         raise InputError("--floor-area needs --camera CAM.yaml (the ROI is computed from the calibration)")
@@ -89,6 +94,12 @@ def pose(
         region = resolve_roi(size, pc.roi or None, cam, pc.floor_area or None, pc.roi_max_height, pc.roi_margin)
         scale = net.full_frame_scale(size)
         where = f"roi {','.join(map(str, region))} px" if region else "whole frame"
+        runner = maybe_adaptive(net, pc, region)
+        if runner is not net:
+            lat = runner.new_person_latency_frames
+            rate = f" = {lat / src.fps:.2f} s at {src.fps:g} frames/s" if src.fps else ""
+            where += (f"; adaptive: full pass every {runner.full_every} frames, crops in between (a new person "
+                      f"is found up to {lat} frames late{rate})")
         typer.echo(f"pose: {net.path.name} ({net.layout.kind} layout, {', '.join(net.providers)}, "
                    f"{net.threads[0]} threads), input {net.imgsz[0]}x{net.imgsz[1]} px (scale {scale:.3f}), "
                    f"{where}; source {src.name} {size[0]}x{size[1]} px", err=True)
@@ -97,23 +108,25 @@ def pose(
             total = min(total, max_frames) if total else max_frames
         n = people = 0
         t_start = time.perf_counter()
-        stage = {"preprocess": 0.0, "inference": 0.0, "postprocess": 0.0}
+        stage: dict[str, float] = {}
         with KeypointsWriter(output) as writer, Progress("pose", total=total) as bar:
             for frame in src:
-                found = net(frame.image, region)
+                found = runner(frame.image, region)
                 h, w = frame.image.shape[:2]
                 writer.write(FrameKeypoints(frame=frame.index, time=frame.time, width=w, height=h,
                                             people=found, source=frame.source))
                 n += 1
                 people += len(found)
-                for k, v in net.last_timing.items():
-                    stage[k] += v
+                for k, v in runner.last_timing.items():
+                    stage[k] = stage.get(k, 0.0) + v
                 elapsed = time.perf_counter() - t_start
                 bar.advance(fps=f"{n / max(elapsed, 1e-9):.1f}", people=len(found))
                 if max_frames is not None and n >= max_frames:
                     break
         elapsed = time.perf_counter() - t_start
         ms = " ".join(f"{k} {1000 * v / max(n, 1):.1f}" for k, v in stage.items())
+        if runner is not net:
+            ms += f"; {runner.totals['full']} full passes, {runner.totals['crops']} crop frames"
         typer.echo(f"wrote {output}: {n} frames, {people} people, {n / max(elapsed, 1e-9):.1f} frames/s "
                    f"(ms/frame: {ms}); dropped {src.stats.dropped} frames", err=True)
     finally:
