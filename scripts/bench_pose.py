@@ -15,6 +15,13 @@ The ROI: the floor area spanned by the annotated tracking-area people (their der
 
     python scripts/bench_pose.py                      # every 8th frame, 640x480 960x736 1280x960 (+ int8 at 1280)
     python scripts/bench_pose.py --step 1 --sizes 1280x960 --models yolo11n-pose --threads 2
+    # track-guided adaptive crops (occpos.pose.adaptive) on CONSECUTIVE frames 0-199, against the full ROI pass:
+    python scripts/bench_pose.py --step 1 --limit 200 --sizes 1280x960 --roi on --adaptive 5,10
+
+Adaptive rows (``adapt N``: full ROI pass every N frames, crops around known people in between) report the
+wall-clock time of the runner's call (preprocess + inference + postprocess + merging) in ``pre`` (everything but
+inference) and ``infer``, the share of full-pass frames, and the first-detection delay of each annotated person
+(frames after the first frame in which the full pass of the same model finds them; mean and max).
 
 All configurations run on each frame in turn, so that a varying machine load affects them alike.
 
@@ -39,17 +46,21 @@ sys.path.insert(0, str(REPO / "src"))
 DATA = Path(os.environ.get("OCCPOS_SHARED_DATA", REPO.parent / "shared" / "data")) / "pets2009-s2l1"
 
 
-def load_annotations(path: Path) -> dict[int, np.ndarray]:
-    """frame -> (n, 4) xyxy boxes (pixels)."""
+def load_annotations(path: Path, with_ids: bool = False):
+    """frame -> (n, 4) xyxy boxes (pixels); with_ids: also frame -> (n,) person ids."""
     out: dict[int, list] = {}
+    ids: dict[int, list] = {}
     for fr in ET.parse(path).getroot().iter("frame"):
-        rows = []
+        rows, idr = [], []
         for o in fr.iter("object"):
             b = o.find("box")
             h, w, xc, yc = (float(b.get(k)) for k in ("h", "w", "xc", "yc"))
             rows.append((xc - w / 2, yc - h / 2, xc + w / 2, yc + h / 2))
+            idr.append(int(o.get("id")))
         out[int(fr.get("number"))] = rows
-    return {k: np.array(v, dtype=float).reshape(-1, 4) for k, v in out.items()}
+        ids[int(fr.get("number"))] = idr
+    boxes = {k: np.array(v, dtype=float).reshape(-1, 4) for k, v in out.items()}
+    return (boxes, {k: np.array(v, dtype=int) for k, v in ids.items()}) if with_ids else boxes
 
 
 def tracking_area(cropped: Path, foot_csv: Path, pad: float = 0.5) -> tuple[float, float, float, float]:
@@ -73,14 +84,19 @@ def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return inter / (area_a[:, None] + area_b[None, :] - inter + 1e-12)
 
 
-def matched(gt: np.ndarray, pred: np.ndarray, thr: float = 0.5) -> int:
+def matched_rows(gt: np.ndarray, pred: np.ndarray, thr: float = 0.5) -> np.ndarray:
+    """Indices of the ground-truth boxes matched one-to-one (Hungarian on IoU) at IoU >= thr."""
     from scipy.optimize import linear_sum_assignment
 
     if len(gt) == 0 or len(pred) == 0:
-        return 0
+        return np.zeros(0, dtype=int)
     iou = iou_matrix(gt, pred)
     r, c = linear_sum_assignment(-iou)
-    return int(np.sum(iou[r, c] >= thr))
+    return r[iou[r, c] >= thr]
+
+
+def matched(gt: np.ndarray, pred: np.ndarray, thr: float = 0.5) -> int:
+    return len(matched_rows(gt, pred, thr))
 
 
 def read_frames(video: Path, step: int, limit: int | None) -> tuple[dict[int, np.ndarray], float]:
@@ -114,16 +130,19 @@ def main() -> None:
     ap.add_argument("--models", default="yolo11n-pose,yolo11n-pose-int8",
                     help="comma-separated models (bundled names or paths); models after the first run only at the "
                          "largest size")
+    ap.add_argument("--adaptive", default="", help="comma-separated N: also run the adaptive runner (full ROI pass "
+                    "every N frames, crops in between) for each model at the largest size; use --step 1")
     ap.add_argument("--json", type=Path, default=None, help="also write the rows as JSON here")
     args = ap.parse_args()
 
     from occpos.camera.model import Camera
+    from occpos.pose.adaptive import AdaptivePoseRunner
     from occpos.pose.letterbox import plan_letterbox
     from occpos.pose.model import PoseModel, parse_imgsz
     from occpos.pose.roi import auto_roi
 
     video = DATA / "video" / "vtest.avi"
-    gt = load_annotations(DATA / "annotations" / "PETS2009-S2L1-cropped.xml")
+    gt, gt_ids = load_annotations(DATA / "annotations" / "PETS2009-S2L1-cropped.xml", with_ids=True)
     gt_all = load_annotations(DATA / "annotations" / "PETS2009-S2L1.xml")  # everyone, for precision
     area = tracking_area(DATA / "annotations" / "PETS2009-S2L1-cropped.xml",
                          DATA / "DERIVED_footpoint_world_View001.csv")
@@ -136,33 +155,53 @@ def main() -> None:
           f"(tracking area); auto ROI {roi} px = {100 * (roi[2] - roi[0]) * (roi[3] - roi[1]) / (768 * 576):.0f} % "
           f"of the frame, from floor area {tuple(round(float(v), 2) for v in area)} m; {os.cpu_count()} CPUs, "
           f"{args.threads} onnxruntime threads; load average {load0[0]:.2f}", flush=True)
-    hdr = (f"{'model':>18} {'input':>9} {'roi':>4} {'net in':>9} {'decode':>7} {'pre':>6} {'infer':>7} {'post':>6} "
-           f"{'total':>7} {'fps':>6} {'recall':>7} {'prec':>6} {'det/fr':>6}")
+    hdr = (f"{'model':>18} {'input':>9} {'roi':>8} {'net in':>9} {'decode':>7} {'pre':>6} {'infer':>7} {'post':>6} "
+           f"{'total':>7} {'fps':>6} {'recall':>7} {'prec':>6} {'det/fr':>6} {'full%':>5} {'delay':>9}")
     # Every configuration runs on each frame in turn (interleaved), so all see the same machine load.
     configs = []
+    largest = parse_imgsz(args.sizes.split(",")[-1])
+    adaptive = [int(v) for v in args.adaptive.split(",") if v.strip()]
     for name in args.models.split(","):
         for size in [parse_imgsz(s) for s in args.sizes.split(",")]:
-            if name != args.models.split(",")[0] and size != parse_imgsz(args.sizes.split(",")[-1]):
+            if name != args.models.split(",")[0] and size != largest:
                 continue  # other models only at the largest size
             model = PoseModel(name, imgsz=size, conf=args.conf, intra_op_threads=args.threads)
             for use_roi in {"both": (False, True), "off": (False,), "on": (True,)}[args.roi]:
                 configs.append({"name": name, "model": model, "size": size, "roi": roi if use_roi else None,
-                                "t": np.zeros(3), "hit": 0, "dets": 0, "true": 0})
+                                "t": np.zeros(3), "hit": 0, "dets": 0, "true": 0, "first": {}})
+            if size == largest:
+                for n_full in adaptive:  # a runner per N (it keeps state); same model object
+                    configs.append({"name": name, "model": model, "size": size, "roi": roi, "t": np.zeros(3),
+                                    "hit": 0, "dets": 0, "true": 0, "first": {}, "full": 0, "adaptive": n_full,
+                                    "runner": AdaptivePoseRunner(model, full_every=n_full, roi=roi)})
     first = next(iter(frames.values()))
     h, w = first.shape[:2]
     for c in configs:
         c["model"](first, c["roi"])  # warm-up (session allocations)
+        if "runner" in c:  # warm up the crop sizes too, then start from a clean state
+            c["runner"](first)
+            c["runner"](first)
+            c["runner"].reset()
         m, r = c["model"], c["roi"]
         lb = (plan_letterbox((r[2] - r[0], r[3] - r[1]), m.imgsz, m.stride, scale=m.full_frame_scale((w, h)))
               if r else plan_letterbox((w, h), m.imgsz, m.stride, auto=m.rect))
         c["net_in"] = lb.input_size
     for n, (i, img) in enumerate(frames.items()):
         for c in configs:
-            people = c["model"](img, c["roi"])
-            lt = c["model"].last_timing
-            c["t"] += (lt["preprocess"], lt["inference"], lt["postprocess"])
+            if "runner" in c:
+                people = c["runner"](img)
+                st = c["runner"].last_stats
+                c["t"] += (st.seconds - st.inference_s, st.inference_s, 0.0)
+                c["full"] += st.kind == "full"
+            else:
+                people = c["model"](img, c["roi"])
+                lt = c["model"].last_timing
+                c["t"] += (lt["preprocess"], lt["inference"], lt["postprocess"])
             boxes = np.array([p.bbox for p in people]).reshape(-1, 4)
-            c["hit"] += matched(gt.get(i, np.zeros((0, 4))), boxes)
+            rows_hit = matched_rows(gt.get(i, np.zeros((0, 4))), boxes)
+            c["hit"] += len(rows_hit)
+            for pid in gt_ids.get(i, np.zeros(0, dtype=int))[rows_hit]:
+                c["first"].setdefault(int(pid), i)  # first frame in which this person is found
             c["true"] += matched(gt_all.get(i, np.zeros((0, 4))), boxes)
             c["dets"] += len(people)
         if (n + 1) % 20 == 0:
@@ -170,6 +209,9 @@ def main() -> None:
     print(hdr + "\n" + "-" * len(hdr), flush=True)
     rows = []
     for c in configs:
+        ref = next((b for b in configs if b["name"] == c["name"] and b["size"] == c["size"] and "runner" not in b
+                    and b["roi"] == c["roi"]), None) if "runner" in c else None
+        delays = [c["first"].get(pid, max(frames) + 1) - f for pid, f in ref["first"].items()] if ref else []
         ms = 1000 * c["t"] / len(frames)
         total = 1000 * t_decode + ms.sum()
         size, net_in = c["size"], c["net_in"]
@@ -178,14 +220,21 @@ def main() -> None:
                "infer_ms": ms[1], "post_ms": ms[2], "total_ms": total, "fps": 1000 / total,
                "recall": c["hit"] / max(n_gt, 1), "precision": c["true"] / max(c["dets"], 1),
                "detections_per_frame": c["dets"] / len(frames),
-               "frames": len(frames), "threads": args.threads}
+               "frames": len(frames), "threads": args.threads, "adaptive": c.get("adaptive"),
+               "full_fraction": c["full"] / len(frames) if "runner" in c else 1.0,
+               "first_detection_delay_frames": {"mean": float(np.mean(delays)), "max": int(np.max(delays)),
+                                                "people": len(delays)} if delays else None}
         rows.append(row)
-        print(f"{row['model']:>18} {row['input']:>9} {'yes' if c['roi'] else 'no':>4} {row['net_input']:>9} "
+        roi_txt = ("yes" if c["roi"] else "no") + (f" ad{c['adaptive']}" if "runner" in c else "")
+        delay = f"{np.mean(delays):.1f}/{np.max(delays)}" if delays else "-"
+        print(f"{row['model']:>18} {row['input']:>9} {roi_txt:>8} {row['net_input']:>9} "
               f"{row['decode_ms']:7.1f} {ms[0]:6.1f} {ms[1]:7.1f} {ms[2]:6.1f} {total:7.1f} {row['fps']:6.1f} "
-              f"{100 * row['recall']:6.1f}% {100 * row['precision']:5.1f}% {row['detections_per_frame']:6.2f}",
+              f"{100 * row['recall']:6.1f}% {100 * row['precision']:5.1f}% {row['detections_per_frame']:6.2f} "
+              f"{100 * row['full_fraction']:5.0f} {delay:>9}",
               flush=True)
     load1 = os.getloadavg()
-    print(f"(ms per frame; load average at the end {load1[0]:.2f}; other jobs share these CPUs)")
+    print(f"(ms per frame; load average at the end {load1[0]:.2f}; other jobs share these CPUs; 'adN' = adaptive, "
+          f"full ROI pass every N frames; delay = first-detection delay in frames vs the full pass, mean/max)")
     if args.json:
         summary = {"roi": roi, "floor_area": [float(v) for v in area], "load_avg": [load0[0], load1[0]],
                    "rows": rows}
