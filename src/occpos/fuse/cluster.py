@@ -86,19 +86,22 @@ def cluster_arrays(xy: np.ndarray, cov: np.ndarray, cams: np.ndarray, cluster_di
     # people far apart never merge: cluster each connected component of "may merge" pairs on its own
     # (complete linkage never joins two components; components are usually one person each)
     comp = components(dist <= cluster_distance)
+    # per component: its largest pairwise distance (vectorised); components within the cut are one cluster
+    rowmax = np.where(comp[:, None] == comp[None, :], dist, 0.0).max(axis=1)
+    order = np.argsort(comp, kind="stable")
+    _, start = np.unique(comp[order], return_index=True)
+    compmax = np.maximum.reduceat(rowmax[order], start)
+    bounds = np.r_[start, n]
     groups: list[list[int]] = []
-    for k in np.unique(comp):
-        idx = np.flatnonzero(comp == k)
-        if len(idx) == 1:
-            groups.append([int(idx[0])])
+    for k in range(len(start)):
+        idx = order[bounds[k]:bounds[k + 1]]
+        if compmax[k] <= cluster_distance:  # every pair mergeable: complete linkage ends with one cluster
+            groups.append(idx.tolist())
             continue
         sub = dist[np.ix_(idx, idx)]
-        if sub.max() <= cluster_distance:  # every pair mergeable: complete linkage ends with one cluster
-            groups.append([int(i) for i in idx])
-            continue
         labels = fcluster(linkage(squareform(sub, checks=False), method="complete"), t=cluster_distance,
                           criterion="distance")
         for lab in np.unique(labels):
-            groups.append([int(i) for i in idx[labels == lab]])
+            groups.append(idx[labels == lab].tolist())
     groups.sort(key=lambda g: g[0])
     return groups, dist
