@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
@@ -168,7 +169,7 @@ class FusionEngine:
         self._due_since: float | None = None
         self._t0: float | None = None  # wall clock of the first poll (expected cameras not yet seen count from it)
         self.frames = 0
-        self.events: list[str] = []
+        self.events: deque[str] = deque(maxlen=1000)  # recent events (a flapping camera cannot grow memory)
 
     # ------------------------------------------------------------------ input
     def push(self, msg: CameraMessage, now: float = 0.0) -> None:
@@ -305,7 +306,7 @@ class FusionEngine:
         s: dict[str, Any] = {"fused_frames": self.frames, "fps": self.fps, "window_s": self.window,
                              "cameras": {c: {"messages": st.messages, "stale_events": st.stale_events,
                                              "stale_now": st.stale} for c, st in sorted(self.states.items())},
-                             "events": self.events[-100:]}
+                             "events": list(self.events)[-100:]}
         if self.sync is not None:
             s["sync"] = self.sync.stats.to_dict()
         s["tracks"] = len(self.tracker.summaries())
