@@ -50,7 +50,7 @@ class PoseConfig:
                       "frames, crops around the people already found in between; a NEW person is found up to "
                       "N-1 frames late; 0 = off (full pass every frame)")
     adaptive_margin: float = p(16.0, "px", "adaptive crops: fixed margin per side around a known person's box")
-    adaptive_margin_frac: float = p(0.3, "-", "adaptive crops: extra margin per side, fraction of the box height "
+    adaptive_margin_frac: float = p(0.2, "-", "adaptive crops: extra margin per side, fraction of the box height "
                                     "(motion between frames)")
     adaptive_hold: int = p(2, "frames", "adaptive crops: frames a person missed by the crops keeps its crop")
 

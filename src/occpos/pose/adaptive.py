@@ -49,7 +49,9 @@ Rect = tuple[int, int, int, int]
 # Defaults (PETS S2.L1 at 7 frames/s, 768x576: people 56-123 px tall, 17-48 px wide, measured from the annotations
 # in PETS2009-S2L1-cropped.xml; walking ~1.5 m/s = ~0.2 m = ~12 % of body height per frame).
 DEFAULT_MARGIN_PX = 16      # px: fixed margin on every side (detector context; also the ROI margin's value)
-DEFAULT_MARGIN_FRAC = 0.3   # of the box height, per side: motion between frames (~12 %) + context, x2 safety
+DEFAULT_MARGIN_FRAC = 0.2   # of the box height, per side: motion between frames (~12 % at 7 frames/s) + context;
+#                             measured on PETS frames 0-99 (fp32): 0.3 / 0.2 / 0.15 -> recall 92.7 / 92.9 / 93.1 %,
+#                             input 362 / 315 / 299 kpx per frame (full ROI pass: 91.5 %, 901 kpx)
 DEFAULT_MIN_CROP_PX = 64    # px: smallest crop side in original pixels (tiny crops lack context)
 DEFAULT_HOLD_FRAMES = 2     # frames a person missed by the crops keeps its crop (short occlusions)
 DEFAULT_MAX_CROP_FRACTION = 0.6  # crops covering more of the ROI than this: run the full pass instead
