@@ -105,8 +105,22 @@ def _run_engine(cfg, messages: dict, names: list[str], cameras: dict, body) -> t
     return rows, dets
 
 
-def accuracy(args: argparse.Namespace) -> dict:
+def _config(args: argparse.Namespace):
+    """Config() with the ``--fuse KEY=VALUE`` overrides (YAML values) applied to its fuse section."""
+    import yaml
+
     from occpos.config import Config
+
+    cfg = Config()
+    for kv in getattr(args, "fuse", None) or []:
+        key, _, value = kv.partition("=")
+        if not hasattr(cfg.fuse, key):
+            raise SystemExit(f"--fuse {kv}: no fuse.{key}")
+        setattr(cfg.fuse, key, yaml.safe_load(value))
+    return cfg
+
+
+def accuracy(args: argparse.Namespace) -> dict:
     from occpos.estimate.body import BodyModel
     from occpos.fuse.node import CameraPipeline
     from occpos.simulate import run_scene
@@ -115,7 +129,7 @@ def accuracy(args: argparse.Namespace) -> dict:
     t0 = time.perf_counter()
     res = run_scene(scene, seed=args.seed)
     body = BodyModel.default()
-    cfg = Config()
+    cfg = _config(args)
     messages = {}
     for name, cam in res.cameras.items():
         pipe = CameraPipeline(cam, body, cfg)
@@ -132,7 +146,7 @@ def accuracy(args: argparse.Namespace) -> dict:
         best = min(names, key=lambda n: single[n]["tracks"]["mean_error"])
         entry = {"cameras": names, "best_single": best, "single": single[best]}
         for method, joint in (("mean", False), ("joint", True)):
-            c = Config()
+            c = _config(args)
             c.fuse.joint = joint
             rows, dets = _run_engine(c, messages, names, res.cameras, body)
             entry[method] = {"tracks": _evaluate(rows, res.truth, 10.0), "detections": _evaluate(dets, res.truth, 10.0)}
@@ -315,6 +329,8 @@ def main() -> None:
     ap.add_argument("--cameras", type=int, default=10)
     ap.add_argument("--people", type=int, default=10)
     ap.add_argument("--json", type=Path, default=None, help="write the result here")
+    ap.add_argument("--fuse", action="append", metavar="KEY=VALUE",
+                    help="accuracy: override a fuse config parameter (repeatable), e.g. negative_evidence=false")
     ap.add_argument("--no-keypoints", action="store_true", help="mqtt: messages without keypoints")
     args = ap.parse_args()
     fn = {"accuracy": accuracy, "throughput": throughput, "mqtt": mqtt_throughput, "scaling": scaling}[args.what]

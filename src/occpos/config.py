@@ -53,6 +53,9 @@ class PoseConfig:
     adaptive_margin_frac: float = p(0.2, "-", "adaptive crops: extra margin per side, fraction of the box height "
                                     "(motion between frames)")
     adaptive_hold: int = p(2, "frames", "adaptive crops: frames a person missed by the crops keeps its crop")
+    adaptive_coarse: list = p([], "px", "adaptive: also a low-resolution pass [width, height] (e.g. [320, 256]) "
+                              "over the ROI on crop frames; people it finds get a full-scale crop in the same "
+                              "frame (no delay for people large enough for it); empty = off")
 
 
 @dataclass
@@ -119,6 +122,24 @@ class FuseConfig:
                              "cameras then merge)")
     reattach: bool = p(True, "-", "join single-camera clusters to the multi-camera cluster whose fused "
                        "estimate they agree with (complete linkage leaves such orphans)")
+    negative_evidence: bool = p(True, "-", "drop a single-camera cluster that other cameras have in view, large "
+                                "and (as far as known) unoccluded but see nobody near, when another camera's "
+                                "person is close enough to explain it (needs camera files; fuse/visibility.py)")
+    negative_detect_prob: float = p(0.95, "-", "negative evidence: detection probability of a large, unoccluded "
+                                    "person (assumed; the simulator misses 1 %)")
+    negative_min_px: float = p(30.0, "px", "negative evidence: person height in the image below which nobody is "
+                               "expected to be detected (GUIDE: small, distant people)")
+    negative_full_px: float = p(80.0, "px", "negative evidence: person height from which negative_detect_prob "
+                                "applies (linear in between)")
+    negative_occlusion: float = p(0.3, "-", "negative evidence: prior probability that an occluder unknown to the "
+                                  "aggregator blocks a camera's line of sight (assumed, not measured per site)")
+    negative_min_existence: float = p(0.4, "-", "negative evidence: suspect when the probability that every "
+                                      "viewing camera misses a real person there is below this (0.4: one clear "
+                                      "view suffices; best MODA on both bench scenes, measured)")
+    negative_radius: float = p(0.75, "m", "negative evidence: another camera's detection this close to the "
+                               "cluster counts as seeing someone there")
+    negative_explain: float = p(3.0, "m", "negative evidence: a suspect is dropped only when a kept cluster with "
+                                "another camera's estimate lies this close (0 = drop unexplained suspects too)")
     sync_reference: str = p("frame", "-", "Algorithm 1 row 20: 'frame' centres the next window one frame after "
                             "the group's mean time; 'seed' = max(times) + window as printed in seed 000")
 

@@ -65,8 +65,12 @@ def estimate_fps(times: dict[str, list[float]]) -> float | None:
 
 
 def fuse_window(estimates: list[PersonEstimate], cfg: Any, cameras: dict[str, Camera] | None = None,
-                body: JointBody | None = None) -> list[PersonEstimate]:
-    """Cluster one window's estimates (all cameras) and fuse each cluster (``cfg`` is the full Config)."""
+                body: JointBody | None = None, present: list[str] | None = None) -> list[PersonEstimate]:
+    """Cluster one window's estimates (all cameras) and fuse each cluster (``cfg`` is the full Config).
+
+    ``present``: the cameras with a message in this window (also those that saw nobody); with camera models,
+    ``fuse.negative_evidence`` uses them to drop single-camera clusters the others should see (visibility.py).
+    """
     fc = cfg.fuse
     if not estimates:
         return []
@@ -80,6 +84,15 @@ def fuse_window(estimates: list[PersonEstimate], cfg: Any, cameras: dict[str, Ca
     groups, dist = cluster_arrays(xy, ccov, cams, fc.cluster_distance, fc.max_distance)
     if fc.reattach:
         groups = reattach_singletons(groups, xy, ccov, cams, fc.cluster_distance, fc.max_distance)
+    if fc.negative_evidence and cameras and present and len(present) >= 2:
+        kept = drop_unseen(groups, xy, estimates, present, cameras, fc)
+        if len(kept) != len(groups):  # re-index what is left (fuse_groups labels every estimate it is given)
+            idx = np.array(sorted(i for g in kept for i in g), int)
+            pos = np.full(n, -1)
+            pos[idx] = np.arange(len(idx))
+            groups = [pos[g].tolist() for g in kept]
+            estimates = [estimates[i] for i in idx]
+            dist = dist[np.ix_(idx, idx)]
     if not (fc.joint and body is not None and cameras):
         return fuse_groups(estimates, groups, dist, fc.gate, fc.common_sigma)
     out = []
@@ -91,6 +104,20 @@ def fuse_window(estimates: list[PersonEstimate], cfg: Any, cameras: dict[str, Ca
                               pixel_sigma=cfg.estimate.pixel_sigma, min_keypoint_conf=cfg.estimate.min_keypoint_conf,
                               conf_floor=cfg.estimate.conf_floor, gate=fc.gate, common_sigma=fc.common_sigma))
     return out
+
+
+def drop_unseen(groups: list[list[int]], xy: np.ndarray, estimates: list[PersonEstimate], present: list[str],
+                cameras: dict[str, Camera], fc: Any) -> list[list[int]]:
+    """``groups`` without the single-camera clusters that negative evidence marks as false (visibility.py)."""
+    from occpos.fuse.visibility import NegativeEvidence, suspect_singletons
+
+    heights = np.array([e.height for e in estimates], float)
+    drop = suspect_singletons(groups, xy, heights, [e.camera for e in estimates], present, cameras,
+                              NegativeEvidence.from_config(fc))
+    if drop.size == 0:
+        return groups
+    gone = set(drop.tolist())
+    return [g for k, g in enumerate(groups) if k not in gone]
 
 
 def reattach_singletons(groups: list[list[int]], xy: np.ndarray, cov: np.ndarray, cams: np.ndarray,
@@ -252,7 +279,7 @@ class FusionEngine:
     def process(self, macro: MacroMessage) -> FusedFrame:
         """Cluster, fuse and track one macro-message."""
         ests = [e for m in macro.messages for e in m.estimates]
-        fused = fuse_window(ests, self.cfg, self.cameras, self.body)
+        fused = fuse_window(ests, self.cfg, self.cameras, self.body, present=macro.cameras)
         rows = self.tracker.step(macro.index, macro.time, fused)
         self._attach_cameras(rows, fused)
         self.frames += 1
