@@ -168,3 +168,33 @@ def test_new_person_is_found_at_the_next_full_pass(pets):
     assert seen[:10] == [False] * 10  # not seen while masked, nor in the crop frames 7-9 (outside all crops)
     assert seen[10] and runner.last_stats.kind == "full"  # found by the next full pass: 3 frames late
     assert runner.new_person_latency_frames == 4
+
+
+def test_coarse_pass_finds_a_large_new_person_in_the_frame_it_appears(pets):
+    import cv2
+
+    from occpos.pose.model import PoseModel
+
+    model, frames = pets
+    img = frames[0]
+    # A "near" person: the one at x ~254-284 (with context) enlarged 2.5x, pasted at the left (~220 px tall).
+    # PETS' own people (56-123 px) are too small for a 640- or 320-px pass (measured: neither finds anyone).
+    big = cv2.resize(img[205:320, 239:299], None, fx=2.5, fy=2.5, interpolation=cv2.INTER_CUBIC)
+    entered = img.copy()
+    entered[160:160 + big.shape[0], 10:10 + big.shape[1]] = big
+    near = np.array([10, 160, 10 + big.shape[1], 160 + big.shape[0]], float)
+    coarse = PoseModel(model.path, imgsz=(320, 256))
+    found_at_3 = {}
+    for use_coarse in (False, True):
+        runner = AdaptivePoseRunner(model, full_every=5, roi=ROI, coarse=coarse if use_coarse else None)
+        for _ in range(3):
+            runner(img)
+        got = runner(entered)  # frame 3, a crop frame: the person enters
+        st = runner.last_stats
+        assert st.kind == "crops"
+        inside = [p for p in got if near[0] <= p.bbox[0] and p.bbox[2] <= near[2] and near[1] <= p.bbox[1]
+                  and p.bbox[3] <= near[3]]
+        found_at_3[use_coarse] = len(inside) == 1 and inside[0].keypoints[:, 2].max() > 0.5
+        if use_coarse:
+            assert st.coarse_new == 1 and st.input_pixels < 0.6 * 1280 * 704
+    assert found_at_3 == {False: False, True: True}  # without the coarse pass: only at the next full pass

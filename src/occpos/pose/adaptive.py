@@ -19,7 +19,10 @@ Safeguards, each one a full pass on the next frame or a second look in the same 
   full pass is run on the next frame;
 - when the crops would cover more than ``max_crop_fraction`` of the ROI, the full pass is run instead (cheaper);
 - :meth:`request_full` (e.g. by a tracker that lost a track or is uncertain) forces a full pass on the next call;
-- a person missed in one frame (occlusion) keeps a crop, widened with its age, for ``hold_frames`` frames.
+- a person missed in one frame (occlusion) keeps a crop, widened with its age, for ``hold_frames`` frames;
+- optional ``coarse`` model (the same network at a low input size, e.g. 320x256: ~9 ms per frame): run over the ROI
+  on every crop frame; a person it finds away from the known people gets a full-scale crop in the same frame, so
+  people large enough for it (near the camera, the safety-relevant case) are found with no delay at all.
 
 Example::
 
@@ -68,6 +71,7 @@ class AdaptiveStats:
         reason: why a full pass ran ("first", "periodic", "requested", "cut", "crowded"), "" for crops (with no
             known people a crops frame runs no inference at all).
         crops: (x0, y0, x1, y1) original-pixel regions run (the ROI for a full pass), retries included.
+        coarse_new: people found by the coarse pass away from the known people (crops added for them).
         retries: crops re-run around cut detections.
         input_pixels: network input pixels processed in total, before stride padding (the cost driver).
         people: people returned.
@@ -80,6 +84,7 @@ class AdaptiveStats:
     reason: str = ""
     crops: list[Rect] = field(default_factory=list)
     retries: int = 0
+    coarse_new: int = 0
     input_pixels: int = 0
     people: int = 0
     seconds: float = 0.0
@@ -129,6 +134,21 @@ def merge_rects(rects: np.ndarray) -> list[Rect]:
     return rs
 
 
+def boxes_of(people: list[Person]) -> np.ndarray:
+    """People -> (M, 4) xyxy boxes in pixels."""
+    return np.array([p.bbox for p in people], dtype=np.float64).reshape(-1, 4)
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(A, 4), (B, 4) xyxy -> (A, B) intersection over union."""
+    lt = np.maximum(a[:, None, :2], b[None, :, :2])
+    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
+    inter = np.prod(np.clip(rb - lt, 0, None), axis=2)
+    area_a = np.prod(a[:, 2:] - a[:, :2], axis=1)
+    area_b = np.prod(b[:, 2:] - b[:, :2], axis=1)
+    return inter / (area_a[:, None] + area_b[None, :] - inter + 1e-12)
+
+
 def _cut_mask(boxes: np.ndarray, crop: Rect, region: Rect, edge: float = EDGE_PX) -> np.ndarray:
     """(M, 4) boxes found in ``crop`` -> (M,) bool: touching a crop side that is not on the region's border."""
     x0, y0, x1, y1 = crop
@@ -151,6 +171,8 @@ class AdaptivePoseRunner:
         min_crop_px: smallest crop side in original pixels.
         hold_frames: frames a person missed by the crops keeps its crop.
         max_crop_fraction: crops covering more than this fraction of the ROI -> full pass instead.
+        coarse: None, or a second PoseModel of the same network at a low ``imgsz`` run over the ROI on crop frames
+            (new people it finds get a full-scale crop at once); see :meth:`from_config`.
 
     Attributes:
         last_stats: :class:`AdaptiveStats` of the last call.
@@ -160,7 +182,7 @@ class AdaptivePoseRunner:
     def __init__(self, model: Any, full_every: int = 5, roi: Rect | None = None,
                  margin_px: float = DEFAULT_MARGIN_PX, margin_frac: float = DEFAULT_MARGIN_FRAC,
                  min_crop_px: int = DEFAULT_MIN_CROP_PX, hold_frames: int = DEFAULT_HOLD_FRAMES,
-                 max_crop_fraction: float = DEFAULT_MAX_CROP_FRACTION) -> None:
+                 max_crop_fraction: float = DEFAULT_MAX_CROP_FRACTION, coarse: Any | None = None) -> None:
         if int(full_every) < 1:
             raise InputError(f"adaptive pose: full_every must be >= 1 frame, got {full_every}")
         if not getattr(model, "dynamic", True):
@@ -175,6 +197,7 @@ class AdaptivePoseRunner:
         self.margin_px, self.margin_frac = float(margin_px), float(margin_frac)
         self.min_crop_px, self.hold_frames = int(min_crop_px), int(hold_frames)
         self.max_crop_fraction = float(max_crop_fraction)
+        self.coarse = coarse
         self._memory = np.zeros((0, 4))      # (M, 4) boxes of known people, original pixels
         self._age = np.zeros(0, dtype=int)   # (M,) frames since each was last detected
         self._since_full: int | None = None  # calls since the last full pass (None: none yet)
@@ -186,9 +209,17 @@ class AdaptivePoseRunner:
     @classmethod
     def from_config(cls, model: Any, cfg: Any, roi: Rect | None = None) -> AdaptivePoseRunner:
         """From the ``pose`` section (``adaptive`` = N >= 1, ``adaptive_margin``, ``adaptive_margin_frac``,
-        ``adaptive_hold``)."""
+        ``adaptive_hold``, ``adaptive_coarse`` = [W, H] of the coarse pass or empty)."""
+        coarse = None
+        if getattr(cfg, "adaptive_coarse", None):
+            from occpos.pose.model import PoseModel, parse_imgsz
+
+            coarse = PoseModel(model.path, imgsz=parse_imgsz(cfg.adaptive_coarse, "pose.adaptive_coarse"),
+                               conf=model.conf, iou=model.iou, keypoint_conf=model.keypoint_conf,
+                               intra_op_threads=model.threads[0], inter_op_threads=model.threads[1],
+                               max_det=model.max_det)
         return cls(model, full_every=int(cfg.adaptive), roi=roi, margin_px=cfg.adaptive_margin,
-                   margin_frac=cfg.adaptive_margin_frac, hold_frames=cfg.adaptive_hold)
+                   margin_frac=cfg.adaptive_margin_frac, hold_frames=cfg.adaptive_hold, coarse=coarse)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -214,12 +245,14 @@ class AdaptivePoseRunner:
             raise InputError(f"adaptive pose roi {tuple(r)}: does not overlap the {w}x{h} image")
         return x0, y0, x1, y1
 
-    def _run(self, image: np.ndarray, rect: Rect, st: AdaptiveStats) -> list[Person]:
-        people = self.model(image, rect)  # PoseModel: a crop runs at the full-frame scale
-        lt = self.model.last_timing
+    def _run(self, image: np.ndarray, rect: Rect, st: AdaptiveStats, model: Any = None) -> list[Person]:
+        model = model or self.model
+        people = model(image, rect)  # PoseModel: a crop runs at the full-frame scale of that model
+        lt = model.last_timing
         st.inference_s += lt.get("inference", 0.0)
-        st.crops.append(rect)
-        s = self.model.full_frame_scale((image.shape[1], image.shape[0]))
+        if model is self.model:
+            st.crops.append(rect)
+        s = model.full_frame_scale((image.shape[1], image.shape[0]))
         st.input_pixels += int(round((rect[2] - rect[0]) * s)) * int(round((rect[3] - rect[1]) * s))
         return people
 
@@ -242,9 +275,16 @@ class AdaptivePoseRunner:
         elif not reason and self._since_full + 1 >= self.full_every:
             reason = "periodic"
         crops: list[Rect] = []
-        if not reason and len(self._memory):
-            rects = expand_boxes(self._memory, self.margin_px * (1 + self._age),
-                                 self.margin_frac * (1 + self._age), self.min_crop_px, region)
+        known, age = self._memory, self._age
+        if not reason and self.coarse is not None:
+            new = boxes_of(self._run(image_bgr, region, st, self.coarse))
+            if len(new) and len(known):
+                new = new[~(_iou(new, known).max(axis=1) > 0.1)]  # 0.1: as _remember (same person moved)
+            st.coarse_new = len(new)
+            known, age = np.concatenate([known, new]), np.concatenate([age, np.zeros(len(new), dtype=int)])
+        if not reason and len(known):
+            rects = expand_boxes(known, self.margin_px * (1 + age), self.margin_frac * (1 + age),
+                                 self.min_crop_px, region)
             crops = merge_rects(rects)
             area = sum((c[2] - c[0]) * (c[3] - c[1]) for c in crops)
             if area > self.max_crop_fraction * (region[2] - region[0]) * (region[3] - region[1]):
@@ -301,16 +341,10 @@ class AdaptivePoseRunner:
 
     def _remember(self, people: list[Person]) -> None:
         """Known people := this frame's detections (age 0) + earlier ones not re-found, aged, up to hold_frames."""
-        new = np.array([p.bbox for p in people], dtype=np.float64).reshape(-1, 4)
+        new = boxes_of(people)
         old, age = self._memory, self._age + 1
         if len(old) and len(new):
-            lt = np.maximum(old[:, None, :2], new[None, :, :2])
-            rb = np.minimum(old[:, None, 2:], new[None, :, 2:])
-            inter = np.prod(np.clip(rb - lt, 0, None), axis=2)
-            area_o = np.prod(old[:, 2:] - old[:, :2], axis=1)
-            area_n = np.prod(new[:, 2:] - new[:, :2], axis=1)
-            iou = inter / (area_o[:, None] + area_n[None, :] - inter + 1e-12)
-            seen = iou.max(axis=1) > 0.1  # 0.1: any overlap with a new box = the same person moved (PETS motion)
+            seen = _iou(old, new).max(axis=1) > 0.1  # 0.1: overlap with a new box = the same person moved
             old, age = old[~seen], age[~seen]
         keep = age <= self.hold_frames
         self._memory = np.concatenate([new, old[keep]])
@@ -340,7 +374,9 @@ class AdaptivePoseRunner:
     def info(self) -> dict:
         """The model's info plus the adaptive settings."""
         d = dict(self.model.info())
-        d["adaptive"] = {"full_every": self.full_every, "margin_px": self.margin_px, "margin_frac": self.margin_frac,
+        d["adaptive"] = {"full_every": self.full_every,
+                         "coarse_imgsz": list(self.coarse.imgsz) if self.coarse is not None else None,
+                         "margin_px": self.margin_px, "margin_frac": self.margin_frac,
                          "min_crop_px": self.min_crop_px, "hold_frames": self.hold_frames,
                          "max_crop_fraction": self.max_crop_fraction,
                          "new_person_latency_frames": self.new_person_latency_frames}
