@@ -132,6 +132,8 @@ def main() -> None:
                          "largest size")
     ap.add_argument("--adaptive", default="", help="comma-separated N: also run the adaptive runner (full ROI pass "
                     "every N frames, crops in between) for each model at the largest size; use --step 1")
+    ap.add_argument("--coarse", default="", help="WxH: also adaptive rows with a coarse low-resolution pass of this "
+                    "input size on crop frames (pose.adaptive_coarse)")
     ap.add_argument("--json", type=Path, default=None, help="also write the rows as JSON here")
     args = ap.parse_args()
 
@@ -170,10 +172,14 @@ def main() -> None:
                 configs.append({"name": name, "model": model, "size": size, "roi": roi if use_roi else None,
                                 "t": np.zeros(3), "hit": 0, "dets": 0, "true": 0, "first": {}})
             if size == largest:
+                coarse = (PoseModel(name, imgsz=parse_imgsz(args.coarse), conf=args.conf,
+                                    intra_op_threads=args.threads) if args.coarse else None)
                 for n_full in adaptive:  # a runner per N (it keeps state); same model object
-                    configs.append({"name": name, "model": model, "size": size, "roi": roi, "t": np.zeros(3),
-                                    "hit": 0, "dets": 0, "true": 0, "first": {}, "full": 0, "adaptive": n_full,
-                                    "runner": AdaptivePoseRunner(model, full_every=n_full, roi=roi)})
+                    for crs in (None, coarse) if coarse else (None,):
+                        configs.append({"name": name, "model": model, "size": size, "roi": roi, "t": np.zeros(3),
+                                        "hit": 0, "dets": 0, "true": 0, "first": {}, "full": 0, "adaptive": n_full,
+                                        "coarse": args.coarse if crs else None,
+                                        "runner": AdaptivePoseRunner(model, full_every=n_full, roi=roi, coarse=crs)})
     first = next(iter(frames.values()))
     h, w = first.shape[:2]
     for c in configs:
@@ -221,11 +227,13 @@ def main() -> None:
                "recall": c["hit"] / max(n_gt, 1), "precision": c["true"] / max(c["dets"], 1),
                "detections_per_frame": c["dets"] / len(frames),
                "frames": len(frames), "threads": args.threads, "adaptive": c.get("adaptive"),
+               "coarse": c.get("coarse"),
                "full_fraction": c["full"] / len(frames) if "runner" in c else 1.0,
                "first_detection_delay_frames": {"mean": float(np.mean(delays)), "max": int(np.max(delays)),
                                                 "people": len(delays)} if delays else None}
         rows.append(row)
-        roi_txt = ("yes" if c["roi"] else "no") + (f" ad{c['adaptive']}" if "runner" in c else "")
+        roi_txt = ("yes" if c["roi"] else "no") + (f" ad{c['adaptive']}" if "runner" in c else "") + \
+            ("+c" if c.get("coarse") else "")
         delay = f"{np.mean(delays):.1f}/{np.max(delays)}" if delays else "-"
         print(f"{row['model']:>18} {row['input']:>9} {roi_txt:>8} {row['net_input']:>9} "
               f"{row['decode_ms']:7.1f} {ms[0]:6.1f} {ms[1]:7.1f} {ms[2]:6.1f} {total:7.1f} {row['fps']:6.1f} "
@@ -234,7 +242,8 @@ def main() -> None:
               flush=True)
     load1 = os.getloadavg()
     print(f"(ms per frame; load average at the end {load1[0]:.2f}; other jobs share these CPUs; 'adN' = adaptive, "
-          f"full ROI pass every N frames; delay = first-detection delay in frames vs the full pass, mean/max)")
+          "full ROI pass every N frames, '+c' with the coarse pass; delay = first-detection delay in frames vs "
+          "the full pass, mean/max)")
     if args.json:
         summary = {"roi": roi, "floor_area": [float(v) for v in area], "load_avg": [load0[0], load1[0]],
                    "rows": rows}
