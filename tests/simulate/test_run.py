@@ -44,10 +44,18 @@ def test_zero_noise_gives_exact_projections():
 def test_truth_and_body_heights():
     res = run_scene(scene())
     assert [r["frame"] for r in res.truth] == list(range(40))
-    # walking 1.2 m/s at 10 fps along +y from (5, 3): y = 3 + 0.12 f
-    # the walk ends at y = 7 after 4 m / 0.12 m = 33.3 frames; the person then stands there
-    np.testing.assert_allclose([r["y"] for r in res.truth], np.minimum(3.0 + 0.12 * np.arange(40), 7.0),
-                               atol=1e-9)
+    # walking 4 m along +y from (5, 3) at a mean 1.2 m/s (T = 3.33 s), from rest to rest with the simulator's
+    # acceleration A: trapezoid with cruise speed v from d = v T - v^2 / A; the person then stands at y = 7
+    from occpos.simulate.paths import ACCEL
+
+    T, d, A = 4.0 / 1.2, 4.0, ACCEL
+    v = (T - np.sqrt(T ** 2 - 4.0 * d / A)) * A / 2.0
+    tr = v / A
+    t = np.arange(40) / 10.0
+    s = np.where(t < tr, 0.5 * A * t ** 2, np.where(t <= T - tr, v * (t - tr / 2),
+                                                      d - 0.5 * A * np.clip(T - t, 0, None) ** 2))
+    np.testing.assert_allclose([r["y"] for r in res.truth], 3.0 + np.where(t >= T, d, s), atol=1e-9)
+    assert np.max(np.diff([r["y"] for r in res.truth])) <= v / 10.0 + 1e-9   # never faster than v
     z = res.world[0, 0, :, 2]
     assert z[1] > z[5] > z[11] > z[13] > z[15] > 0  # eyes > shoulders > hips > knees > ankles
 
@@ -119,10 +127,11 @@ def test_gait_alternates_ankles_with_the_stride():
     fwd = np.array([0.0, 1.0])
     diff = (w[:, 15, :2] - w[:, 16, :2]) @ fwd               # left minus right ankle, along the heading
     assert np.max(np.abs(diff)) == pytest.approx(2 * stride / 4, rel=0.02)  # +-stride/4 each foot
-    # sign changes every half stride (0.6 m at 1 m/s = 0.6 s = 60 frames)
+    # sign changes every half stride of walked distance (0.6 m)
     a, b = diff[:-1], diff[1:]
     changes = np.nonzero(((a > 0) & (b <= 0)) | ((a < 0) & (b >= 0)))[0]
-    np.testing.assert_allclose(np.diff(changes), 60, atol=1)
+    walked = res.xy[0, :, 1] - 2.0
+    np.testing.assert_allclose(np.diff(walked[changes]), stride / 2, atol=0.012)
     # wrists swing opposite to the ankle of the same side
     wdiff = (w[:, 9, :2] - w[:, 10, :2]) @ fwd
     assert np.corrcoef(diff, wdiff)[0, 1] < -0.9
@@ -193,3 +202,20 @@ def test_speed_ten_people_four_cameras_thousand_frames():
     assert res.present.sum() == 10 * 1000 - sum(int(round(p["appear"] * 10)) for p in d["people"])
     assert sum(len(fk.people) for fl in res.frames.values() for fk in fl) > 10000
     assert dt < 20.0, f"simulation took {dt:.1f} s"
+
+
+def test_walks_start_and_stop_with_bounded_acceleration():
+    """No speed jump between frames (a person cannot go from standing to walking speed in 0.1 s); the visit
+    timing of the path is unchanged by the ramps."""
+    from occpos.simulate.paths import ACCEL
+
+    d = scene(fps=50.0, frames=600, landmarks=[{"id": "A", "x": 5.0, "y": 6.0}],
+              people=[{"id": 1, "start": [5.0, 2.0], "heading": 90, "speed": 1.0,
+                       "path": [{"pause": 1.0}, {"visit": "A", "pause": 2.0}, {"to": [5.0, 2.0]}]}])
+    res = run_scene(d)
+    y = res.xy[0, :, 1]
+    speed = np.abs(np.diff(y)) * 50.0
+    accel = np.abs(np.diff(speed)) * 50.0
+    assert speed.max() > 1.0                           # cruise above the mean speed to keep the timing
+    assert accel.max() <= ACCEL * 1.05 + 1e-6
+    assert res.visits[0]["start_frame"] == 250 and res.visits[0]["end_frame"] == 350  # 1 s + 4 m / 1 m/s
