@@ -198,3 +198,22 @@ def test_coarse_pass_finds_a_large_new_person_in_the_frame_it_appears(pets):
         if use_coarse:
             assert st.coarse_new == 1 and st.input_pixels < 0.6 * 1280 * 704
     assert found_at_3 == {False: False, True: True}  # without the coarse pass: only at the next full pass
+
+
+def test_cli_pose_adaptive(tmp_path, capsys):
+    from occpos.cli import main
+    from occpos.pose.keypoints import read_keypoints
+
+    video = shared_path("pets2009-s2l1", "video", "vtest.avi")
+    out = tmp_path / "kp.jsonl"
+    capsys.readouterr()
+    code = main(["pose", str(video), "-o", str(out), "--max-frames", "4", "--adaptive", "3",
+                 "--roi", ",".join(map(str, ROI))])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert "full pass every 3 frames" in err and "up to 2 frames late" in err
+    assert "2 full passes, 2 crop frames" in err  # frames 0 and 3 full, 1 and 2 crops
+    frames = read_keypoints(out)
+    assert [f.frame for f in frames] == [0, 1, 2, 3]
+    assert all(len(f.people) >= 2 for f in frames)  # the crop frames keep the people of frame 0
+    assert main(["pose", str(video), "-o", str(out), "--adaptive", "-1"]) != 0  # rejected: N >= 0
