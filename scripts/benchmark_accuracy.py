@@ -41,6 +41,8 @@ METHODS = ["box", "ankles", "wmean", "lsq"]
 FUSE_METHODS = {"wmean", "lsq"}
 GATE = 0.5          # m, MVDet/WILDTRACK convention
 FIT_SEED = 1        # seed of the body-fit recording (evaluation scenes use seed 0)
+SPREAD_SEEDS = (0, 2, 3, 4)  # other simulated people (seed 1 = the body-fit person's body: left out)
+SPREAD_SCENES = ("thesis_static", "thesis_occluded", "thesis_walk")
 
 
 def log(msg: str) -> None:
@@ -181,6 +183,27 @@ def score(rows: list[dict], sim: Path, name: str, include_predicted: bool = True
     return out
 
 
+def track_height(outdir: Path) -> float:
+    """Median height (m) of the rows whose height is known in OUTDIR/positions.csv (NaN when none)."""
+    import csv
+
+    try:
+        with open(outdir / "positions.csv", newline="") as fh:
+            hs = sorted(float(r["height"]) for r in csv.DictReader(fh)
+                        if r["height_known"].lower() in ("1", "true"))
+    except OSError:
+        return float("nan")
+    return hs[len(hs) // 2] if hs else float("nan")
+
+
+def _mm(r: dict | None) -> str:
+    return "n/a" if r is None else f"{r['mean_error']:.3f} / {r['max_error']:.3f}"
+
+
+def _lm(r: dict | None) -> str:
+    return "n/a" if r is None else f"{r['landmark_mean_error']:.3f} / {r['landmark_max_error']:.3f}"
+
+
 def noise_model(name: str, frames: int | None) -> str:
     from occpos.simulate.detector import DetectorModel
     from occpos.simulate.scene import load_scene
@@ -241,6 +264,8 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="first 150 frames of each scene (smoke run)")
     ap.add_argument("--scenes", default=",".join(SCENES), help="comma-separated scene names (default: all)")
     ap.add_argument("--pets", action="store_true", help="run the PETS evaluation even without cached keypoints")
+    ap.add_argument("--seeds", default=",".join(map(str, SPREAD_SEEDS)),
+                    help="seeds of the per-person spread table (wmean on the thesis scenes; '' = none)")
     args = ap.parse_args()
     work = args.workdir
     work.mkdir(parents=True, exist_ok=True)
@@ -269,6 +294,23 @@ def main() -> int:
                 scene_res[f"{m} raw"] = score(per_frame(sim, m, body), sim, name)
             log(f"{name} {m}: done ({time.time() - t0:.0f} s)")
         results["scenes"][name] = scene_res
+    seeds = [int(x) for x in args.seeds.split(",") if x.strip()]
+    spread: dict = {}
+    for name in [n for n in SPREAD_SCENES if n in results["scenes"]] if seeds else []:
+        for seed in seeds:
+            if seed == 0:
+                sr = results["scenes"][name]
+                spread[(name, seed)] = (sr["wmean raw"], sr["wmean kalman"],
+                                        track_height(work / f"trk_sim_{name}_s0_wmean"))
+                continue
+            sim = simulate(name, work, seed, frames)
+            rows = tracked(sim, "wmean", body, work)
+            spread[(name, seed)] = (score(per_frame(sim, "wmean", body), sim, name),
+                                    score(rows, sim, name) if rows is not None else None,
+                                    track_height(work / f"trk_{sim.name}_wmean"))
+        log(f"{name} seed spread: done ({time.time() - t0:.0f} s)")
+    results["seed_spread"] = {f"{k[0]} s{k[1]}": {"raw": v[0], "kalman": v[1], "track_height": v[2]}
+                              for k, v in spread.items()}
     pets_note, pets_res = pets(work, args.pets)
     results["pets"] = {"note": pets_note, "result": pets_res}
     (work / "accuracy.json").write_text(json.dumps(results, indent=2, default=float) + "\n")
@@ -305,6 +347,23 @@ def main() -> int:
             f"IDF1 {sr[f'{m} kalman']['IDF1']:.3f}; w/o coasting MODA "
             f"{sr[f'{m} kalman measured only']['MODA']:.3f}, P {sr[f'{m} kalman measured only']['precision']:.3f}"
             for m in METHODS) + " |")
+    if spread:
+        lines += ["", "Other simulated people (wmean; seed N draws the person's body proportions and the noise; the "
+                  f"body model is fitted on the seed-{FIT_SEED} person, whose seed is left out). Error mean / max (m), "
+                  "landmark scenes also the landmark table error (mean / max over visits), and the median height "
+                  "of the track while known (truth 1.867 m):", "",
+                  "| scene | seed | wmean raw | wmean kalman | landmark raw | landmark kalman | track height |",
+                  "|---|---|---|---|---|---|---|"]
+        for name in SPREAD_SCENES:
+            keys = [k for k in spread if k[0] == name]
+            for k in keys:
+                raw, kal, h = spread[k]
+                lm = name in LANDMARK_SCENES
+                lines.append(f"| {name} | {k[1]} | {_mm(raw)} | {_mm(kal)} | {_lm(raw) if lm else ''} | "
+                             f"{_lm(kal) if lm else ''} | {h:.3f} |")
+            if keys:
+                mean = [sum(spread[k][i]["mean_error"] for k in keys) / len(keys) for i in (0, 1)]
+                lines.append(f"| {name} | mean | {mean[0]:.3f} | {mean[1]:.3f} | | | |")
     lines += ["", "## Noise model (per scene, `detector` section of the scene file)", ""]
     lines += [f"- **{name}**: {sr['noise']}" for name, sr in results["scenes"].items()]
     lines += ["", "Keypoint noise: std = pixel_sigma x the person's pixel height x (COCO OKS sigma of the keypoint "
