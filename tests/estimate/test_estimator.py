@@ -183,22 +183,3 @@ def test_undetected_keypoints_never_used(thesis_camera):
     e = est.estimate(person, 1.75, 0.01)
     assert e.n_used == 7
     np.testing.assert_allclose(e.xy, [5.0, 6.0], atol=1e-6)
-
-
-@pytest.mark.parametrize("heading_deg", [0.0, 90.0, 180.0, 270.0])
-def test_measure_height_independent_of_heading(thesis_camera, heading_deg):
-    """A simulated person (anatomical keypoint offsets: eyes ~8 cm in front of the body axis, ears on it) of the
-    model's proportions, zero noise: the measured height must not depend on where they face. Measuring from
-    the eyes gave 1.838 m facing the camera and 1.889 m facing away for 1.867 m (docs/accuracy.md)."""
-    from occpos.pose.keypoints import Person
-    from occpos.simulate.body import Body
-
-    true_h = 1.867
-    body = Body.draw(true_h, np.random.default_rng(0), proportion_sigma=0.0)
-    xy = np.array([[5.3, 5.3]])
-    cam_dir = thesis_camera.center[:2] - xy[0]
-    heading = np.arctan2(cam_dir[1], cam_dir[0]) + np.radians(heading_deg)  # 0 = facing the camera
-    X = body.keypoints(xy, np.array([heading]), np.zeros(1), np.zeros(1, bool), 1.4)[0]
-    kp = np.c_[thesis_camera.project(X), np.full(17, 0.9)]
-    est = PositionEstimator(thesis_camera, BodyModel.default())
-    assert est.measure_height(Person(kp, score=0.9)) == pytest.approx(true_h, abs=0.012)

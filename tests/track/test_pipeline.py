@@ -46,3 +46,43 @@ def test_box_method_never_reestimates(tmp_path, thesis_camera):
     assert pipe.n_reestimates == 0
     assert {r.method for x in res for r in x.rows} == {"box"}
     assert len(pipe.tracker.summaries()) == 2
+
+
+def test_tracked_static_person_not_worse_than_per_frame():
+    """A simulated person of the model's proportions (keypoint noise, anatomical offsets) standing still: once
+    the track knows the height its positions must be better than per-frame estimates with the population
+    default height, whatever the heading (the face is ~8 cm ahead of the body axis: the measured height varies
+    with the heading, and must stay consistent with the position; measuring it from the ears alone gave 3.8
+    cm here)."""
+    from pathlib import Path
+
+    from occpos.estimate.body import BodyModel
+    from occpos.estimate.estimator import PositionEstimator
+    from occpos.simulate import run_scene
+
+    cam_file = Path(__file__).resolve().parents[2] / "calib" / "thesis_irl_cam.yaml"
+    cfg = Config()
+    errs = {"raw": [], "kalman": []}
+    heights: list[float] = []
+    for heading in (0.0, 180.0):  # facing away from / towards the camera (which sits at x < 0)
+        scene = {"fps": 10.0, "frames": 80, "seed": 3, "cameras": [{"file": str(cam_file)}],
+                 "people": [{"id": 1, "height": 1.867, "proportion_sigma": 0.0, "start": [5.3, 5.3],
+                             "heading": heading, "path": [{"pause": 8.0}]}]}
+        res = run_scene(scene)
+        cam = res.cameras[next(iter(res.cameras))]
+        pipe = TrackPipeline(cam, BodyModel.default(), cfg, method="wmean")
+        est = PositionEstimator(cam, BodyModel.default(), cfg.estimate)
+        truth = np.array([5.3, 5.3])
+        for fk in res.frames[cam.name]:
+            rows = pipe.process(fk).rows
+            if fk.frame >= 40 and rows:  # after the height window (15 frames) and the filter's settling
+                errs["kalman"].append(np.linalg.norm([rows[0].x - truth[0], rows[0].y - truth[1]]))
+                heights.append(rows[0].height)
+            if fk.frame >= 40:
+                for p in fk.people:
+                    e = est.estimate(p, cfg.height.default, cfg.height.default_sigma)
+                    errs["raw"].append(np.linalg.norm(e.xy - truth))
+    assert len(errs["kalman"]) > 60
+    assert np.mean(errs["kalman"]) <= np.mean(errs["raw"])
+    assert np.mean(errs["kalman"]) < 0.02
+    assert max(abs(h - 1.867) for h in heights) < 0.04  # +-1.5 % with the heading (see measure_height)

@@ -34,8 +34,6 @@ _ENTRY_KEYS = {"ratio", "bias", "sigma", "weight"}
 # keypoint groups (COCO-17 indices)
 HEAD = np.array([INDEX[n] for n in ("nose", "left_eye", "right_eye", "left_ear", "right_ear")])
 EYES_EARS = np.array([INDEX[n] for n in ("left_eye", "right_eye", "left_ear", "right_ear")])
-EYES = np.array([INDEX["left_eye"], INDEX["right_eye"]])
-EARS = np.array([INDEX["left_ear"], INDEX["right_ear"]])
 SHOULDERS = np.array([INDEX["left_shoulder"], INDEX["right_shoulder"]])
 HIPS = np.array([INDEX["left_hip"], INDEX["right_hip"]])
 KNEES = np.array([INDEX["left_knee"], INDEX["right_knee"]])

@@ -35,7 +35,7 @@ import numpy as np
 
 from occpos.camera.model import Camera
 from occpos.config import EstimateConfig
-from occpos.estimate.body import ANKLES, EARS, EYES, EYES_EARS, HIPS, KNEES, SHOULDERS, BodyModel
+from occpos.estimate.body import ANKLES, EYES_EARS, HIPS, KNEES, SHOULDERS, BodyModel
 from occpos.estimate.floor_points import floor_geometry, projection_jacobian
 from occpos.estimate.records import PersonEstimate
 from occpos.pose.keypoints import Person
@@ -45,7 +45,7 @@ _SIGMA_FLOOR = 0.005  # m: floor-plane variance floor in the weights (avoids sin
 _GN_ITERS = 8  # Gauss-Newton iterations of 'lsq' (converges in 2-3 from the wmean start, measured here)
 _OUTLIER_K = 2.0  # rejection at sqrt(t^2 + (k sigma)^2): k = 2 keeps ~86 % of honest 2-D points before t helps
 _ELEVATION_SIGNIFICANCE = 3.0  # report z when dz > 3 sigma (brief / issue 4)
-_UPRIGHT_SHOULDER_TOL = 0.06  # |z_shoulder / z_head - r_shoulder / r_head| above this = bending (chosen here)
+_UPRIGHT_SHOULDER_TOL = 0.06  # |z_shoulder / z_eye - r_shoulder / r_eye| above this = bending (chosen here)
 
 
 def weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
@@ -269,16 +269,19 @@ class PositionEstimator:
         """Person height (m) from one frame (thesis sec. 4.6, eqs. 4.1-4.4); None unless fully visible and
         upright.
 
-        The floor position comes from the ankles (at ankle height, bias-corrected); each confident head ray is
-        intersected with the vertical line through that position (closest point, eqs. 4.1-4.2) and its height
-        divided by its ratio (eq. 4.4). The head rays are the ears' when one is confident, the eyes' only as a
-        fallback: the ears lie on the head's vertical axis, the eyes ~8 cm in front of it, so the eyes' height
-        on the ankles' vertical depends on the heading (measured here on ``scenes/thesis_static.yaml``, zero
-        noise, shipped body model: 1.838-1.889 m for a 1.867 m person with eyes and ears, 1.860-1.877 m with
-        the ears; PETS tracked MODA/MODP unchanged or slightly better). The ankle height depends on the
-        person's height, so this is iterated.
+        The floor position comes from the ankles (at ankle height, bias-corrected); each confident eye/ear ray is
+        intersected with the vertical line through that position (closest point, eq. 4.1-4.2) and its height
+        divided by its ratio (eq. 4.4). The ankle height depends on the person's height, so this is iterated.
         Upright: eyes/ears above shoulders above hips above knees above ankles in the image, and the shoulder
-        height consistent with the head height (bending fails this).
+        height consistent with the eye height (bending fails this).
+
+        The eyes sit ~8 cm in front of the ankles' vertical, so the measured height depends on the heading by
+        about +-1.5 % (simulated 1.867 m person, zero noise: 1.838 m facing the camera, 1.889 m facing away).
+        That error is position-consistent: at the measured height the eyes' floor points fall on the ankles'
+        vertical, which is what the tracker needs. Measured here: taking the ears only (on the head's axis)
+        makes the height heading-independent (1.860-1.877 m) but the tracked positions worse (a static
+        simulated person 0.7 -> 3.8 cm; thesis scenes, 4 people: static 3.8 -> 4.4 cm, lower body hidden
+        7.6 -> 8.0 cm; PETS unchanged), so the eyes stay.
         """
         kp, body, cfg = person.keypoints, self.body, self.cfg
         c = (kp[:, 2] >= cfg.min_keypoint_conf) & (kp[:, 2] > 0)
@@ -295,7 +298,7 @@ class PositionEstimator:
         if not all(a < b for a, b in zip(order[:-1], order[1:], strict=True)):
             return None
         ank = ANKLES[c[ANKLES]]
-        heads = EARS[c[EARS]] if c[EARS].any() else EYES[c[EYES]]
+        heads = EYES_EARS[c[EYES_EARS]]
         sh = SHOULDERS[c[SHOULDERS]]
         cam_c = self.camera.center
         rays = self.camera.rays(kp[np.concatenate([ank, heads, sh]), :2])  # one undistortion for all

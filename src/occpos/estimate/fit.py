@@ -31,7 +31,7 @@ import numpy as np
 from occpos.camera.model import Camera
 from occpos.config import EstimateConfig, HeightConfig
 from occpos.errors import CalibrationError, InputError
-from occpos.estimate.body import EARS, EYES, BodyModel
+from occpos.estimate.body import EYES_EARS, BodyModel
 from occpos.estimate.estimator import PositionEstimator
 from occpos.pose.keypoints import FrameKeypoints, Person
 from occpos.pose.schema import COCO17, NUM_KEYPOINTS
@@ -418,14 +418,11 @@ def fit_recording(camera: Camera, body: BodyModel, samples: Samples, cfg: Estima
                                                samples.ids, samples.height_given), cfg)
         report.error_before, report.error_before_median = float(np.mean(before)), float(np.median(before))
         new.meta["mean_error_before_m"] = round(report.error_before, 4)
-        # measured heights fix only the products ratio x height: scale the fitted ratios so the ears (the
-        # keypoints PositionEstimator.measure_height divides by) keep the initial model's ratios (anthropometry,
-        # thesis Table 4.2). Positions do not change (a common ratio scale k measures heights 1 / k with the
-        # same model), reported person heights keep the usual scale. Eyes where no ear was fitted.
+        # measured heights fix only the products ratio x height: scale the fitted ratios so the eyes/ears keep
+        # the initial model's ratios (anthropometry, thesis Table 4.2). Positions do not change (heights are
+        # measured from the eyes/ears with the same model), reported person heights keep the usual scale.
         fitted = np.array([COCO17.index(k.name) for k in report.keypoints])
-        ref = np.intersect1d(EARS, fitted)
-        if not ref.size:
-            ref = np.intersect1d(EYES, fitted)
+        ref = np.intersect1d(EYES_EARS, fitted)
         if ref.size:
             k = float(body.ratios[ref].mean() / new.ratios[ref].mean())
             new.ratios[fitted] *= k
