@@ -74,3 +74,28 @@ def test_reattach_joins_an_orphan_blocked_by_one_poor_member():
     assert reattach_singletons(groups, xy, cov, cams, 5.0, 1.65) == [[0, 1, 2, 3]]
     # an orphan whose camera is already in the cluster is never joined
     assert reattach_singletons(groups, xy, cov, np.array([0, 1, 0, 3]), 5.0, 1.65) == groups
+
+
+def test_sparse_clustering_equals_dense_complete_linkage():
+    """The k-d tree pairs + per-component linkage give the flat clusters of one complete-linkage run over the
+    dense matrix (every pair's Mahalanobis distance, FORBIDDEN for same-camera or far pairs)."""
+    from scipy.cluster.hierarchy import fcluster, linkage
+    from scipy.spatial.distance import squareform
+
+    from occpos.fuse.cluster import cluster_arrays
+
+    rng = np.random.default_rng(3)
+    for _ in range(60):
+        n = int(rng.integers(2, 40))
+        xy = rng.uniform(0, 5, (n, 2))
+        cov = np.tile(np.eye(2) * 0.03, (n, 1, 1)) * rng.uniform(0.5, 2.0, (n, 1, 1))
+        cams = rng.integers(0, 6, n)
+        groups, _ = cluster_arrays(xy, cov, cams, 3.0, 2.0)
+        d = xy[:, None] - xy[None]
+        s = cov[:, None] + cov[None]
+        dense = np.sqrt(np.einsum("abi,abij,abj->ab", d, np.linalg.inv(s), d))
+        dense[(cams[:, None] == cams[None]) | (np.linalg.norm(d, axis=-1) > 2.0)] = FORBIDDEN
+        np.fill_diagonal(dense, 0.0)
+        labels = fcluster(linkage(squareform(dense, checks=False), "complete"), t=3.0, criterion="distance")
+        ref = sorted(sorted(np.flatnonzero(labels == k).tolist()) for k in np.unique(labels))
+        assert sorted(sorted(g) for g in groups) == ref

@@ -20,35 +20,39 @@ _CAP = 1.0e5       # cap of ordinary distances (near-singular covariances) below
 
 def distance_matrix(xy: np.ndarray, cov: np.ndarray, cameras: np.ndarray, max_distance: float) -> np.ndarray:
     """(N, 2) metres, (N, 2, 2) m^2, (N,) camera ids (ints are fastest) -> (N, N) symmetric distances."""
-    dx = xy[:, 0, None] - xy[None, :, 0]                    # (N, N)
-    dy = xy[:, 1, None] - xy[None, :, 1]
-    a = cov[:, 0, 0, None] + cov[None, :, 0, 0]             # summed covariance S = [[a, b], [b, c]]
-    b = cov[:, 0, 1, None] + cov[None, :, 0, 1]
-    c = cov[:, 1, 1, None] + cov[None, :, 1, 1]
+    return _sparse_distances(xy, cov, cameras, max_distance)[0]
+
+
+def _sparse_distances(xy: np.ndarray, cov: np.ndarray, cameras: np.ndarray,
+                      max_distance: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The (N, N) distance matrix, computed only for the mergeable pairs (other camera, within
+    ``max_distance``; at 10 cameras x 10 people about a tenth of all pairs), the rest :data:`FORBIDDEN`.
+    Also returns those pairs (i < j) and their distances: (N, N), (P,), (P,), (P,)."""
+    from scipy.spatial import cKDTree
+
+    n = len(xy)
+    # candidate pairs within max_distance from a k-d tree (at 100 estimates 3x cheaper than the dense test)
+    finite = bool(np.isfinite(xy).all())
+    pts = xy if finite else np.nan_to_num(xy, nan=1e12, posinf=1e12, neginf=-1e12)
+    ij = cKDTree(pts).query_pairs(max_distance, output_type="ndarray") if n > 1 else np.zeros((0, 2), int)
+    if not finite:  # non-finite positions never merge
+        ij = ij[np.isfinite(xy[ij]).all(axis=(1, 2))]
+    ij = ij[cameras[ij[:, 0]] != cameras[ij[:, 1]]]
+    i, j = ij[:, 0], ij[:, 1]                                # (P,) candidate pairs, i < j
+    ddx, ddy = xy[i, 0] - xy[j, 0], xy[i, 1] - xy[j, 1]
+    a = cov[i, 0, 0] + cov[j, 0, 0]                         # summed covariance S = [[a, b], [b, c]]
+    b = cov[i, 0, 1] + cov[j, 0, 1]
+    c = cov[i, 1, 1] + cov[j, 1, 1]
     det = a * c - b * b
-    num = c * dx * dx - 2.0 * b * dx * dy + a * dy * dy      # d^T adj(S) d; d^T S^-1 d = num / det
+    num = c * ddx * ddx - 2.0 * b * ddx * ddy + a * ddy * ddy  # d^T adj(S) d; d^T S^-1 d = num / det
     ok = det > 0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        m2 = np.where(ok, num / np.where(ok, det, 1.0), _CAP ** 2)
-    dist = np.sqrt(np.clip(m2, 0.0, _CAP ** 2))
-    forbid = (cameras[:, None] == cameras[None, :]) | (dx * dx + dy * dy > max_distance * max_distance) | ~ok
-    dist[forbid] = FORBIDDEN
+    d = np.sqrt(np.clip(num / np.where(ok, det, 1.0), 0.0, _CAP ** 2))
+    d[~ok] = FORBIDDEN
+    dist = np.full((n, n), FORBIDDEN)
+    dist[i, j] = d
+    dist[j, i] = d
     np.fill_diagonal(dist, 0.0)
-    return dist
-
-
-def components(adj: np.ndarray) -> np.ndarray:
-    """(N, N) symmetric bool adjacency -> (N,) connected-component labels (smallest member index), by min-label
-    propagation (a few vectorised passes; SciPy's csgraph costs more in input validation at these sizes)."""
-    n = adj.shape[0]
-    labels = np.arange(n)
-    big = np.full((n, n), n)
-    while True:
-        new = np.minimum(labels, np.where(adj, labels[None, :], big).min(axis=1))
-        new = new[new]  # pointer jumping: follow labels to their own label
-        if np.array_equal(new, labels):
-            return labels
-        labels = new
+    return dist, i, j, d
 
 
 def cluster_estimates(estimates: list[PersonEstimate], cluster_distance: float = 3.0,
@@ -73,35 +77,56 @@ def cluster_estimates(estimates: list[PersonEstimate], cluster_distance: float =
 
 
 def cluster_arrays(xy: np.ndarray, cov: np.ndarray, cams: np.ndarray, cluster_distance: float,
-                   max_distance: float) -> tuple[list[list[int]], np.ndarray]:
+                   max_distance: float, pairs: list | None = None) -> tuple[list[list[int]], np.ndarray]:
     """:func:`cluster_estimates` on arrays ((N, 2), (N, 2, 2), (N,) int camera codes); also returns the
-    (N, N) distance matrix."""
-    from scipy.cluster.hierarchy import fcluster, linkage
-    from scipy.spatial.distance import squareform
-
+    (N, N) distance matrix. ``pairs``: a list that receives the (i, j, d) arrays of the finite pairs (i < j)."""
     n = len(xy)
-    dist = distance_matrix(xy, cov, cams, max_distance)
+    dist, pi, pj, pd = _sparse_distances(xy, cov, cams, max_distance)
+    if pairs is not None:
+        pairs[:] = [pi, pj, pd]
     if n == 1:
         return [[0]], dist
     # people far apart never merge: cluster each connected component of "may merge" pairs on its own
     # (complete linkage never joins two components; components are usually one person each)
-    comp = components(dist <= cluster_distance)
-    # per component: its largest pairwise distance (vectorised); components within the cut are one cluster
-    rowmax = np.where(comp[:, None] == comp[None, :], dist, 0.0).max(axis=1)
+    edge = pd <= cluster_distance
+    ei, ej = pi[edge], pj[edge]
+    comp = _edge_components(n, ei, ej)
     order = np.argsort(comp, kind="stable")
-    _, start = np.unique(comp[order], return_index=True)
-    compmax = np.maximum.reduceat(rowmax[order], start)
+    _, start, size = np.unique(comp[order], return_index=True, return_counts=True)
+    # a component whose every pair is an edge (within the cut) ends as one cluster under complete linkage
+    edges = np.bincount(comp[ei], minlength=n)[comp[order[start]]]
+    simple = edges == size * (size - 1) // 2
     bounds = np.r_[start, n]
     groups: list[list[int]] = []
-    for k in range(len(start)):
-        idx = order[bounds[k]:bounds[k + 1]]
-        if compmax[k] <= cluster_distance:  # every pair mergeable: complete linkage ends with one cluster
-            groups.append(idx.tolist())
-            continue
-        sub = dist[np.ix_(idx, idx)]
-        labels = fcluster(linkage(squareform(sub, checks=False), method="complete"), t=cluster_distance,
-                          criterion="distance")
-        for lab in np.unique(labels):
-            groups.append(idx[labels == lab].tolist())
+    for k in np.flatnonzero(simple):
+        groups.append(order[bounds[k]:bounds[k + 1]].tolist())
+    hard = np.flatnonzero(~simple)
+    if hard.size:
+        from scipy.cluster.hierarchy import fcluster, linkage
+        from scipy.spatial.distance import squareform
+
+        for k in hard:
+            idx = order[bounds[k]:bounds[k + 1]]
+            sub = dist[np.ix_(idx, idx)]
+            labels = fcluster(linkage(squareform(sub, checks=False), method="complete"), t=cluster_distance,
+                              criterion="distance")
+            for lab in np.unique(labels):
+                groups.append(idx[labels == lab].tolist())
     groups.sort(key=lambda g: g[0])
     return groups, dist
+
+
+def _edge_components(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """Connected-component labels (smallest member index) of N nodes with undirected edges (i, j), by
+    min-label propagation over the edge list with pointer jumping (a few vectorised passes)."""
+    labels = np.arange(n)
+    if i.size == 0:
+        return labels
+    while True:
+        new = labels.copy()
+        np.minimum.at(new, i, labels[j])
+        np.minimum.at(new, j, labels[i])
+        new = new[new]
+        if np.array_equal(new, labels):
+            return labels
+        labels = new

@@ -81,9 +81,11 @@ def fuse_window(estimates: list[PersonEstimate], cfg: Any, cameras: dict[str, Ca
     cams = np.array([codes.setdefault(e.camera, len(codes)) for e in estimates])
     # per-camera covariances miss model errors (pose, body shape): a floor in the clustering distance only
     ccov = cov + np.eye(2) * fc.cluster_sigma ** 2 if fc.cluster_sigma > 0 else cov
-    groups, dist = cluster_arrays(xy, ccov, cams, fc.cluster_distance, fc.max_distance)
+    pairs: list = []
+    groups, dist = cluster_arrays(xy, ccov, cams, fc.cluster_distance, fc.max_distance, pairs=pairs)
     if fc.reattach:
         groups = reattach_singletons(groups, xy, ccov, cams, fc.cluster_distance, fc.max_distance)
+    xy_k, cov_k = xy, cov
     if fc.negative_evidence and cameras and present and len(present) >= 2:
         kept = drop_unseen(groups, xy, estimates, present, cameras, fc)
         if len(kept) != len(groups):  # re-index what is left (fuse_groups labels every estimate it is given)
@@ -93,8 +95,11 @@ def fuse_window(estimates: list[PersonEstimate], cfg: Any, cameras: dict[str, Ca
             groups = [pos[g].tolist() for g in kept]
             estimates = [estimates[i] for i in idx]
             dist = dist[np.ix_(idx, idx)]
+            xy_k, cov_k = xy[idx], cov[idx]
+            pairs = []  # indices changed: fuse_groups uses the dense matrix
     if not (fc.joint and body is not None and cameras):
-        return fuse_groups(estimates, groups, dist, fc.gate, fc.common_sigma)
+        return fuse_groups(estimates, groups, dist, fc.gate, fc.common_sigma, xy=xy_k, cov=cov_k,
+                           pairs=pairs or None)
     out = []
     for g in groups:
         members = [estimates[i] for i in g]

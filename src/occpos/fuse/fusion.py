@@ -93,21 +93,38 @@ def inv2(m: np.ndarray) -> np.ndarray:
 
 
 def fuse_groups(estimates: list[PersonEstimate], groups: list[list[int]], dist: np.ndarray, gate: float = 3.5,
-                common_sigma: float = 0.0) -> list[PersonEstimate]:
+                common_sigma: float = 0.0, xy: np.ndarray | None = None,
+                cov: np.ndarray | None = None, pairs: list | None = None) -> list[PersonEstimate]:
     """:func:`fuse_mean` of every group at once (vectorised over estimates; ``dist`` the (N, N) clustering
-    distances, whose squares are the gate's Mahalanobis distances). Same results as calling fuse_mean per group."""
+    distances, whose squares are the gate's Mahalanobis distances). Same results as calling fuse_mean per group.
+    ``xy`` (N, 2) and ``cov`` (N, 2, 2): the estimates' arrays when the caller has them already; ``pairs``
+    the (i, j, d) arrays of every pair with a distance below FORBIDDEN (``cluster_arrays(pairs=...)``)."""
     n = len(estimates)
-    xy = np.array([e.xy for e in estimates], float).reshape(n, 2)
-    info = inv2(np.array([e.cov for e in estimates], float).reshape(n, 2, 2))   # (N, 2, 2)
+    if xy is None:
+        xy = np.array([e.xy for e in estimates], float).reshape(n, 2)
+    if cov is None:
+        cov = np.array([e.cov for e in estimates], float).reshape(n, 2, 2)
+    info = inv2(cov)                                                              # (N, 2, 2)
     G = len(groups)
+    sizes = np.fromiter((len(g) for g in groups), int, G)
+    flat = np.fromiter((i for g in groups for i in g), int, int(sizes.sum()))
     labels = np.empty(n, int)
-    sizes = np.empty(G, int)
-    for k, g in enumerate(groups):
-        labels[g] = k
-        sizes[k] = len(g)
+    labels[flat] = np.repeat(np.arange(G), sizes)
     # medoid of every group at once: least summed distance to its own group's members
-    same = labels[:, None] == labels[None, :]
-    score = np.where(same, dist, 0.0).sum(axis=1)                                 # (N,)
+    if pairs is None:
+        same = labels[:, None] == labels[None, :]
+        score = np.where(same, dist, 0.0).sum(axis=1)                             # (N,)
+    else:  # from the pair list: within-group pairs not in it are at the FORBIDDEN distance
+        from occpos.fuse.cluster import FORBIDDEN
+
+        pi, pj, pd = pairs
+        w_in = labels[pi] == labels[pj]
+        pi, pj, pd = pi[w_in], pj[w_in], pd[w_in]
+        score = np.zeros(n)
+        score += np.bincount(pi, pd, n)
+        score += np.bincount(pj, pd, n)
+        found = np.bincount(pi, minlength=n) + np.bincount(pj, minlength=n)
+        score += (sizes[labels] - 1 - found) * FORBIDDEN
     order = np.lexsort((score, labels))                                           # by group, then score
     first = np.r_[0, np.flatnonzero(np.diff(labels[order])) + 1]
     medoid = np.empty(G, int)
@@ -121,15 +138,58 @@ def fuse_groups(estimates: list[PersonEstimate], groups: list[list[int]], dist: 
     vec = np.stack([np.bincount(labels, wx[:, 0], G), np.bincount(labels, wx[:, 1], G)], axis=1)
     P = inv2(info_sum)                                                           # P = (sum C_i^-1)^-1
     x = np.einsum("gij,gj->gi", P, vec)                                          # x = P sum C_i^-1 x_i
+    used = np.bincount(labels, keep, G).astype(int)
+    P[used >= 2] += np.eye(2) * common_sigma ** 2
+    return _records(estimates, groups, labels, keep, used, x, P)
+
+
+def _records(estimates: list[PersonEstimate], groups: list[list[int]], labels: np.ndarray, keep: np.ndarray,
+             used: np.ndarray, x: np.ndarray, P: np.ndarray) -> list[PersonEstimate]:
+    """The fused record of every group (what :func:`_merged_record` gives per group), with the per-member
+    sums and means vectorised: (N,) labels / keep, (G,) members used, (G, 2) xy, (G, 2, 2) covariances."""
+    n, G = len(estimates), len(groups)
+    nan = float("nan")
+    attrs = np.array([(e.z, e.score, e.n_used, e.height, e.height_known, e.time,
+                       nan if (v := e.extra.get("height_measurement")) is None else v) for e in estimates],
+                     dtype=float).reshape(n, 7)
+    z, sc, nu, h, hk, t, hm = attrs.T
+    k = keep.astype(float)
+    lab = labels
+    finite_h = np.isfinite(h)
+    known = (hk > 0) & finite_h & keep
+    n_known = np.bincount(lab, known, G)
+    n_fin = np.bincount(lab, finite_h & keep, G)
+    h0 = np.where(finite_h, h, 0.0)
+    height = np.where(n_known > 0, np.bincount(lab, h0 * known, G) / np.maximum(n_known, 1),
+                      np.where(n_fin > 0, np.bincount(lab, h0 * (finite_h & keep), G) / np.maximum(n_fin, 1),
+                               np.nan))
+    hm_ok = np.isfinite(hm) & keep
+    n_hm = np.bincount(lab, hm_ok, G)
+    hm_mean = np.bincount(lab, np.where(hm_ok, hm, 0.0), G) / np.maximum(n_hm, 1)
+    z_mean = np.bincount(lab, z * k, G) / used
+    t_mean = np.bincount(lab, t * k, G) / used
+    n_sum = np.bincount(lab, nu * k, G)
+    s_max = np.full(G, -np.inf)
+    np.maximum.at(s_max, lab[keep], sc[keep])
+    # best member: most keypoints used, then highest score (the first such, as max() picks)
+    cand = np.flatnonzero(keep)
+    o = cand[np.lexsort((cand, -sc[cand], -nu[cand], lab[cand]))]
+    first = np.r_[0, np.flatnonzero(np.diff(lab[o])) + 1]
+    best = np.empty(G, int)
+    best[lab[o[first]]] = o[first]
     out = []
-    common = np.eye(2) * common_sigma ** 2
-    for k, g in enumerate(groups):
-        used = [estimates[i] for i in g if keep[i]]
-        cov = P[k] + common if len(used) >= 2 else P[k]
-        rec = _merged_record(used, x[k], cov, "fused")
-        rec.extra["cameras_all"] = _cameras_label([estimates[i] for i in g])
-        rec.extra["gated_out"] = len(g) - len(used)
-        out.append(rec)
+    for g in range(G):
+        members = groups[g]
+        b = estimates[best[g]]
+        label = ";".join(sorted({estimates[i].camera for i in members if keep[i]}))
+        extra = {"cameras": label, "members": int(used[g]),
+                 "height_measurement": float(hm_mean[g]) if n_hm[g] else None,
+                 "cameras_all": ";".join(sorted({estimates[i].camera for i in members})),
+                 "gated_out": len(members) - int(used[g])}
+        out.append(PersonEstimate(
+            xy=x[g].copy(), cov=P[g].copy(), keypoints=b.keypoints, z=float(z_mean[g]), score=float(s_max[g]),
+            n_used=int(n_sum[g]), height=float(height[g]), height_known=bool(n_known[g]), method="fused",
+            camera=label, frame=b.frame, time=float(t_mean[g]), floor_points=None, bbox=b.bbox, extra=extra))
     return out
 
 
