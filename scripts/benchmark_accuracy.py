@@ -371,7 +371,8 @@ def main() -> int:
               "facing away; hidden keypoints (ray blocked by an occluder) and keypoints outside the image are "
               "not reported, except invented ankles at the occluder edge with confidence 0.15-0.35 (thesis "
               "Table 5.2). True bodies vary per person (keypoint height ratios +- 0.01 of height, thesis Table "
-              "4.3; widths +- 5 %); walking swings ankles +-stride/4 and lifts the swinging foot.", "",
+              "4.3; widths +- 5 %); walking swings ankles +-stride/4 and lifts the swinging foot; walks start and "
+              "stop with 2 m/s^2 (more on short hops between close landmarks, the path timing is kept).", "",
               "## PETS 2009 S2.L1 (real video)", "", pets_note, ""]
     if pets_res and "table" in pets_res:
         lines += [pets_res["table"], ""]
