@@ -59,3 +59,29 @@ def test_oversized():
         decode_estimates(payload, max_bytes=1000)
     assert ei.value.kind == "oversized"
     assert json.loads(payload)["format"] == ESTIMATES_FORMAT
+
+
+def test_fast_decoding_path_matches_the_checked_one():
+    """Well-formed records take a fast path; unusual ones the field-by-field checks, with the same result or the
+    same named error."""
+    from occpos.fuse.messages import _person
+
+    ests = [make_estimate([1.0, 2.0], camera="c1", height=float("nan")),
+            make_estimate([3.0, -1.5], camera="c1", extra={"height_measurement": 1.81}, height_known=True)]
+    payload = encode_estimates("c1", 7, 12.5, ests, include_keypoints=False)
+    got = decode_estimates(payload, keypoints=False).estimates
+    for e, p in zip(got, json.loads(payload)["people"], strict=True):
+        ref = _person(p, "people[0]", "c1", 7, 12.5, keypoints=False)
+        for k in ("xy", "cov", "keypoints"):
+            assert np.array_equal(getattr(e, k), getattr(ref, k))
+        for k in ("z", "score", "n_used", "height_known", "method", "camera", "frame", "time", "extra"):
+            assert getattr(e, k) == getattr(ref, k), k
+        assert np.isnan(e.height) == np.isnan(ref.height)
+    obj = json.loads(payload)
+    obj["people"][1]["xy"] = ["1", 2.0]
+    with pytest.raises(MessageError, match=r"people\[1\]\.xy"):
+        decode_estimates(json.dumps(obj).encode(), keypoints=False)
+    obj["people"][1]["xy"] = [1.0, 2.0]
+    obj["people"][1]["cov"] = [0.01, 0.02, 0.01]  # not positive definite
+    with pytest.raises(MessageError, match=r"people\[1\]\.cov: not positive definite"):
+        decode_estimates(json.dumps(obj).encode(), keypoints=False)

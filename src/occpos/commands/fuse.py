@@ -77,7 +77,8 @@ def aggregate(
                                    "until Ctrl-C)."),
     cameras: str = typer.Option(None, "--cameras", help="Comma-separated camera ids to wait for before the "
                                 "first window (default: whoever publishes within mqtt.camera_timeout s)."),
-    camera_file: list[Path] = typer.Option(None, "--camera", help="Camera files (needed for --joint)."),
+    camera_file: list[Path] = typer.Option(None, "--camera", help="Camera files (needed for --joint and for "
+                                           "fuse.negative_evidence)."),
     body: Path = typer.Option(None, "--body", help="Body model YAML for --joint (ratios; biases in m)."),
     joint: bool = typer.Option(None, "--joint/--no-joint", help="Joint least squares over all cameras' "
                                "keypoints (needs --camera files and keypoints in the messages)."),

@@ -31,6 +31,13 @@ import numpy as np
 
 from occpos.estimate.records import PersonEstimate
 
+try:  # optional accelerator (not a dependency): 3x faster parsing; same accept/reject decisions here
+    from orjson import JSONDecodeError as _FastJSONError
+    from orjson import loads as _loads
+except ImportError:  # pragma: no cover - depends on the environment
+    _loads = json.loads
+    _FastJSONError = json.JSONDecodeError
+
 ESTIMATES_FORMAT = "occpos-estimates/1"
 TRACKS_FORMAT = "occpos-tracks/1"
 _FAMILY = "occpos-estimates/"
@@ -102,6 +109,43 @@ def _num(v: Any, what: str) -> float:
     return float(v)
 
 
+_NUM = (int, float)
+_isfinite = math.isfinite
+
+
+def _person_fast(p: Any, camera: str, frame: int, time: float) -> PersonEstimate | None:
+    """:func:`_person` for the common well-formed record without keypoints to parse (a few type checks, no
+    per-field helper calls; ~3x cheaper); None when anything is unusual: the caller then runs :func:`_person`,
+    which names the problem."""
+    try:
+        x, y = p["xy"]
+        cxx, cxy, cyy = p["cov"]
+        h = p.get("height")
+        z = p.get("z", 0.0)
+        score = p.get("score", 1.0)
+        n_used = p.get("n_used", 0)
+        hm = p.get("height_measurement")
+    except (TypeError, ValueError, KeyError, AttributeError):
+        return None
+    tx, ty, ta, tb, tc, tz, ts = type(x), type(y), type(cxx), type(cxy), type(cyy), type(z), type(score)
+    if not (tx in _NUM and ty in _NUM and ta in _NUM and tb in _NUM and tc in _NUM and tz in _NUM
+            and ts in _NUM and type(n_used) is int and (h is None or type(h) in _NUM)
+            and (hm is None or type(hm) in _NUM)):
+        return None
+    if not _isfinite(x + y + cxx + cxy + cyy + z + score + (0.0 if h is None else h) + (0.0 if hm is None else hm)):
+        return None
+    if cxx <= 0 or cyy <= 0 or cxx * cyy - cxy * cxy <= 0:
+        return None
+    extra: dict[str, Any] = {"no_keypoints": True}
+    if hm is not None:
+        extra["height_measurement"] = float(hm)
+    return PersonEstimate(
+        xy=np.array([x, y], float), cov=np.array([[cxx, cxy], [cxy, cyy]], float), keypoints=np.zeros((17, 3)),
+        z=float(z), score=float(score), n_used=n_used, height=float("nan") if h is None else float(h),
+        height_known=bool(p.get("height_known", False)), method=str(p.get("method", "wmean")), camera=camera,
+        frame=frame, time=time, extra=extra)
+
+
 def _person(p: Any, where: str, camera: str, frame: int, time: float, keypoints: bool = True) -> PersonEstimate:
     if not isinstance(p, dict):
         raise MessageError("malformed", f"{where}: expected an object")
@@ -152,8 +196,8 @@ def decode_estimates(payload: bytes, max_bytes: int = 1_000_000, received: float
     if len(payload) > max_bytes:
         raise MessageError("oversized", f"message of {len(payload)} bytes exceeds {max_bytes} bytes")
     try:
-        obj = json.loads(payload)
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        obj = _loads(payload)
+    except (UnicodeDecodeError, json.JSONDecodeError, _FastJSONError, RecursionError) as exc:
         raise MessageError("malformed", f"not valid JSON ({type(exc).__name__})") from None
     if not isinstance(obj, dict):
         raise MessageError("malformed", "expected a JSON object")
@@ -173,7 +217,11 @@ def decode_estimates(payload: bytes, max_bytes: int = 1_000_000, received: float
     people = obj.get("people")
     if not isinstance(people, list):
         raise MessageError("malformed", "people: expected a list")
-    ests = [_person(p, f"people[{j}]", camera, frame, time, keypoints) for j, p in enumerate(people)]
+    ests = []
+    for j, p in enumerate(people):
+        e = None if keypoints and isinstance(p, dict) and p.get("keypoints") is not None else \
+            _person_fast(p, camera, frame, time)
+        ests.append(e if e is not None else _person(p, f"people[{j}]", camera, frame, time, keypoints))
     sent = obj.get("sent")
     sent_f = _num(sent, "sent") if sent is not None else float("nan")
     return CameraMessage(camera, frame, time, ests, sent=sent_f, received=received)

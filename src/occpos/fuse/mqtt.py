@@ -269,6 +269,21 @@ class Subscriber:
         except queue.Empty:
             return None
 
+    def get_batch(self, timeout: float, max_items: int = 256) -> list[Received]:
+        """Every queued message (up to ``max_items``), waiting up to ``timeout`` s for the first: one blocking
+        get, then non-blocking ones (the consumer then polls the engine once per batch, not per message)."""
+        first = self.get(timeout)
+        if first is None:
+            return []
+        out = [first]
+        get = self.queue.get_nowait
+        try:
+            while len(out) < max_items:
+                out.append(get())
+        except queue.Empty:
+            pass
+        return out
+
     def publish(self, topic: str, payload: bytes) -> None:
         """Publish on the same connection (fused tracks); never raises on broker loss."""
         try:

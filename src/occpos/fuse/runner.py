@@ -256,10 +256,11 @@ def run_aggregator(url: str, topic: str | None, outdir: Path, cfg: Any, *, publi
     try:
         with Progress("aggregating", unit="windows", enabled=progress) as bar:
             while time.time() < t_end and not (stop is not None and stop.is_set()):
-                item = sub.get(timeout=0.02)
+                batch = sub.get_batch(timeout=0.02)
                 now = time.time()
-                if item is not None:
-                    d0 = time.perf_counter()
+                d0 = time.perf_counter()
+                msgs = []
+                for item in batch:
                     counters.received += 1
                     counters.bytes += len(item.payload)
                     try:
@@ -267,13 +268,13 @@ def run_aggregator(url: str, topic: str | None, outdir: Path, cfg: Any, *, publi
                                                keypoints=bool(cfg.fuse.joint))
                     except MessageError as exc:
                         counters.error(exc.kind, str(exc), item.topic)
-                        msg = None
-                    decode_s += time.perf_counter() - d0
-                    if msg is not None:
-                        if np.isfinite(msg.sent):
-                            counters.delays.setdefault(msg.camera, []).append(item.received - msg.sent)
+                        continue
+                    if np.isfinite(msg.sent):
+                        counters.delays.setdefault(msg.camera, []).append(item.received - msg.sent)
+                    msgs.append(msg)
                 c0 = time.perf_counter()
-                if item is not None and msg is not None:
+                decode_s += c0 - d0
+                for msg in msgs:  # a batch is what arrived since the last poll: pushed, then one poll
                     engine.push(msg, now)
                 frames = engine.poll(now)
                 core_s += time.perf_counter() - c0
