@@ -88,6 +88,17 @@ def test_schedule_full_every_n_and_request_full():
         AdaptivePoseRunner(model, full_every=0)
 
 
+def test_frame_gap_forces_a_full_pass():
+    image = np.zeros((576, 768, 3), np.uint8)
+    runner = AdaptivePoseRunner(FakeModel([[100, 100, 130, 180]]), full_every=10, roi=ROI)
+    kinds = []
+    for frame in (0, 1, 2, 5, 6, 6):  # 2 -> 5: frames dropped by a live source; 6 twice: not monotonic
+        fk = runner.frame_keypoints(image, frame=frame)
+        kinds.append(runner.last_stats.reason or runner.last_stats.kind)
+        assert fk.frame == frame and len(fk.people) == 1
+    assert kinds == ["first", "crops", "crops", "frame gap", "crops", "frame gap"]
+
+
 def test_maybe_adaptive_only_when_configured():
     from occpos.config import load_config
 

@@ -64,7 +64,7 @@ def pose(
 
     from occpos.errors import InputError
     from occpos.pose.adaptive import maybe_adaptive
-    from occpos.pose.keypoints import FrameKeypoints, KeypointsWriter
+    from occpos.pose.keypoints import KeypointsWriter
     from occpos.pose.model import PoseModel, parse_imgsz
     from occpos.pose.roi import parse_floor_area, parse_roi, resolve_roi
     from occpos.progress import Progress
@@ -111,10 +111,11 @@ def pose(
         stage: dict[str, float] = {}
         with KeypointsWriter(output) as writer, Progress("pose", total=total) as bar:
             for frame in src:
-                found = runner(frame.image, region)
-                h, w = frame.image.shape[:2]
-                writer.write(FrameKeypoints(frame=frame.index, time=frame.time, width=w, height=h,
-                                            people=found, source=frame.source))
+                # frame index passed on: the adaptive runner runs its full pass after a gap (dropped frames)
+                fk = runner.frame_keypoints(frame.image, frame=frame.index, time_s=frame.time, source=frame.source,
+                                            roi=region)
+                writer.write(fk)
+                found = fk.people
                 n += 1
                 people += len(found)
                 for k, v in runner.last_timing.items():

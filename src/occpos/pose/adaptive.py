@@ -68,8 +68,8 @@ class AdaptiveStats:
     Attributes:
         index: call number (0-based).
         kind: "full" (whole ROI) or "crops".
-        reason: why a full pass ran ("first", "periodic", "requested", "cut", "crowded"), "" for crops (with no
-            known people a crops frame runs no inference at all).
+        reason: why a full pass ran ("first", "periodic", "requested", "cut", "crowded", "frame gap"), "" for
+            crops (with no known people a crops frame runs no inference at all).
         crops: (x0, y0, x1, y1) original-pixel regions run (the ROI for a full pass), retries included.
         coarse_new: people found by the coarse pass away from the known people (crops added for them).
         retries: crops re-run around cut detections.
@@ -203,6 +203,7 @@ class AdaptivePoseRunner:
         self._since_full: int | None = None  # calls since the last full pass (None: none yet)
         self._force: str = ""
         self._calls = 0
+        self._last_frame: int | None = None  # frame index of the last frame_keypoints call
         self.last_stats = AdaptiveStats(index=-1, kind="none")
         self.totals = {"frames": 0, "full": 0, "crops": 0, "retries": 0, "input_pixels": 0, "seconds": 0.0}
 
@@ -353,7 +354,14 @@ class AdaptivePoseRunner:
     # ----------------------------------------------------- PoseModel drop-ins
     def frame_keypoints(self, image_bgr: np.ndarray, frame: int = 0, time_s: float = 0.0,
                         source: str | None = None, roi: Rect | None = None) -> FrameKeypoints:
-        """Run on one frame and wrap the people in a :class:`FrameKeypoints` (as PoseModel.frame_keypoints)."""
+        """Run on one frame and wrap the people in a :class:`FrameKeypoints` (as PoseModel.frame_keypoints).
+
+        A gap in ``frame`` (frames dropped by a live source, or skipped) means more motion than the crop margins
+        allow for: the full pass runs on this frame.
+        """
+        if self._last_frame is not None and not 0 < frame - self._last_frame <= 1:
+            self.request_full("frame gap")
+        self._last_frame = int(frame)
         h, w = image_bgr.shape[:2]
         return FrameKeypoints(frame=frame, time=time_s, width=w, height=h, people=self(image_bgr, roi),
                               source=source)
