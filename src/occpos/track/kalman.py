@@ -14,6 +14,8 @@ The measurement covariance ``R`` is the estimate's own 2x2 covariance (per detec
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
@@ -25,19 +27,27 @@ H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])  # z = H x: the filte
 INIT_SPEED_SIGMA = 1.5  # m/s
 
 
+@lru_cache(maxsize=256)
 def transition(dt: float) -> np.ndarray:
-    """(4, 4) state transition of the constant-velocity model over ``dt`` seconds."""
+    """(4, 4) state transition of the constant-velocity model over ``dt`` seconds (cached, read-only: the
+    frame period repeats, and building it per track and frame was a measurable share of the fusion core)."""
     F = np.eye(4)
     F[0, 2] = F[1, 3] = dt  # x' = x + vx dt, y' = y + vy dt
+    F.flags.writeable = False
     return F
 
 
+@lru_cache(maxsize=256)
 def process_noise(dt: float, accel_sigma: float) -> np.ndarray:
-    """(4, 4) discrete white-acceleration noise over ``dt`` s for ``accel_sigma`` m/s^2, state (x, y, vx, vy)."""
+    """(4, 4) discrete white-acceleration noise over ``dt`` s for ``accel_sigma`` m/s^2, state (x, y, vx, vy)
+    (cached per (dt, accel_sigma), read-only)."""
     if dt <= 0:
-        return np.zeros((4, 4))
-    # order_by_dim=False lays the blocks out as (x, y, vx, vy) instead of (x, vx, y, vy)
-    return Q_discrete_white_noise(dim=2, dt=dt, var=accel_sigma ** 2, block_size=2, order_by_dim=False)
+        Q = np.zeros((4, 4))
+    else:
+        # order_by_dim=False lays the blocks out as (x, y, vx, vy) instead of (x, vx, y, vy)
+        Q = Q_discrete_white_noise(dim=2, dt=dt, var=accel_sigma ** 2, block_size=2, order_by_dim=False)
+    Q.flags.writeable = False
+    return Q
 
 
 class TrackFilter:
