@@ -38,6 +38,8 @@ class PoseConfig:
     roi: list = p([], "px", "region of interest [x0, y0, x1, y1] in original pixels; empty = whole frame")
     intra_op_threads: int = p(2, "-", "onnxruntime intra-op threads (cores used by one inference)")
     inter_op_threads: int = p(1, "-", "onnxruntime inter-op threads")
+    thread_spinning: bool = p(False, "-", "let onnxruntime threads spin-wait between operators: neutral on an idle "
+                              "machine, 1.37-1.47x slower measured here when other processes share the cores")
     queue_size: int = p(8, "frames", "bounded frame queue between the capture thread and the pipeline")
     rect: bool = p(True, "-", "pad the network input only to the next stride multiple (faster on frames whose "
                    "aspect ratio differs from imgsz); false = exactly imgsz")

@@ -87,7 +87,7 @@ class PoseModel:
     def __init__(self, path: str | Path | None = None, imgsz: Any = (1280, 960), conf: float = 0.25,
                  iou: float = 0.6, keypoint_conf: float = 0.0, intra_op_threads: int = 2,
                  inter_op_threads: int = 1, rect: bool = True, max_det: int = MAX_DET,
-                 providers: list[str] | None = None) -> None:
+                 providers: list[str] | None = None, thread_spinning: bool = False) -> None:
         import onnxruntime as ort
 
         self.path = resolve_model_path(path)
@@ -107,6 +107,10 @@ class PoseModel:
         opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
         opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
         opts.log_severity_level = 3  # errors only: keep the CLI output clean
+        # spin-waiting threads burn the cores other stages (and other processes) need: measured 1.37-1.47x
+        # slower inference at load 4-4.5 with spinning on, neutral at load 1-2 (POSE SPEED measurements)
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "1" if thread_spinning else "0")
+        opts.add_session_config_entry("session.inter_op.allow_spinning", "1" if thread_spinning else "0")
         self.threads = (int(intra_op_threads), int(inter_op_threads))
         try:
             self.session = ort.InferenceSession(str(self.path), sess_options=opts,
@@ -148,7 +152,8 @@ class PoseModel:
         return cls(path=cfg.model or None, imgsz=cfg.imgsz, conf=cfg.conf, iou=cfg.iou,
                    keypoint_conf=cfg.keypoint_conf, intra_op_threads=cfg.intra_op_threads,
                    inter_op_threads=cfg.inter_op_threads, rect=getattr(cfg, "rect", True),
-                   max_det=getattr(cfg, "max_det", MAX_DET))
+                   max_det=getattr(cfg, "max_det", MAX_DET),
+                   thread_spinning=getattr(cfg, "thread_spinning", False))
 
     # ----------------------------------------------------------------- inference
     def full_frame_scale(self, size: tuple[int, int]) -> float:

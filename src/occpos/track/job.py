@@ -158,6 +158,10 @@ def run_track(job: TrackJob) -> dict:
         # run the detector down to track.low_score so partly hidden people reach the tracker's second pass
         pose_cfg = dataclasses.replace(cfg.pose, conf=min(cfg.pose.conf, cfg.track.low_score))
         pose = PoseModel.from_config(pose_cfg)
+        # pose.adaptive = N >= 1: full passes every N frames, crops around known people in between
+        from occpos.pose.adaptive import maybe_adaptive
+
+        pose = maybe_adaptive(pose, pose_cfg)
     total = job.max_frames
     n_avail = source.frame_count if (source is not None and job.keypoints is None) else None
     if job.keypoints is not None:
