@@ -43,6 +43,8 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "src"))
+from occpos.pose.boxes import box_iou  # noqa: E402 (after the sys.path line)
+
 DATA = Path(os.environ.get("OCCPOS_SHARED_DATA", REPO.parent / "shared" / "data")) / "pets2009-s2l1"
 
 
@@ -75,22 +77,13 @@ def tracking_area(cropped: Path, foot_csv: Path, pad: float = 0.5) -> tuple[floa
     return x.min() - pad, y.min() - pad, x.max() + pad, y.max() + pad
 
 
-def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    lt = np.maximum(a[:, None, :2], b[None, :, :2])
-    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
-    inter = np.prod(np.clip(rb - lt, 0, None), axis=2)
-    area_a = np.prod(a[:, 2:] - a[:, :2], axis=1)
-    area_b = np.prod(b[:, 2:] - b[:, :2], axis=1)
-    return inter / (area_a[:, None] + area_b[None, :] - inter + 1e-12)
-
-
 def matched_rows(gt: np.ndarray, pred: np.ndarray, thr: float = 0.5) -> np.ndarray:
     """Indices of the ground-truth boxes matched one-to-one (Hungarian on IoU) at IoU >= thr."""
     from scipy.optimize import linear_sum_assignment
 
     if len(gt) == 0 or len(pred) == 0:
         return np.zeros(0, dtype=int)
-    iou = iou_matrix(gt, pred)
+    iou = box_iou(gt, pred)
     r, c = linear_sum_assignment(-iou)
     return r[iou[r, c] >= thr]
 

@@ -35,6 +35,8 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "src"))
+from occpos.pose.boxes import box_iou  # noqa: E402 (after the sys.path line)
+
 PETS = REPO.parent / "shared" / "data" / "pets2009-s2l1" / "video" / "vtest.avi"
 FIXTURE = REPO / "tests" / "pose" / "fixtures" / "ultralytics_pets.json"
 FREEZE_FRAMES = (0, 264, 528)  # PETS frames frozen as fixtures (few: keeps CI fast)
@@ -56,21 +58,12 @@ def pets_frames(indices: list[int]) -> dict[int, np.ndarray]:
     return out
 
 
-def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(N, 4), (M, 4) xyxy -> (N, M) IoU."""
-    lt = np.maximum(a[:, None, :2], b[None, :, :2])
-    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
-    inter = np.prod(np.clip(rb - lt, 0, None), axis=2)
-    area = lambda x: np.prod(x[:, 2:] - x[:, :2], axis=1)  # noqa: E731
-    return inter / (area(a)[:, None] + area(b)[None, :] - inter + 1e-12)
-
-
 def match(ref_boxes: np.ndarray, our_boxes: np.ndarray, thr: float = 0.5) -> list[tuple[int, int]]:
     from scipy.optimize import linear_sum_assignment
 
     if len(ref_boxes) == 0 or len(our_boxes) == 0:
         return []
-    iou = iou_matrix(ref_boxes, our_boxes)
+    iou = box_iou(ref_boxes, our_boxes)
     r, c = linear_sum_assignment(-iou)
     return [(i, j) for i, j in zip(r, c, strict=True) if iou[i, j] >= thr]
 

@@ -7,19 +7,11 @@ import pytest
 
 from occpos.errors import InputError
 from occpos.pose.adaptive import AdaptivePoseRunner, expand_boxes, maybe_adaptive, merge_rects
+from occpos.pose.boxes import box_iou
 from occpos.pose.keypoints import Person
 from testkit import shared_path
 
 ROI = (0, 60, 768, 480)  # PETS View_001 auto ROI of the tracking area (scripts/bench_pose.py prints it)
-
-
-def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    lt = np.maximum(a[:, None, :2], b[None, :, :2])
-    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
-    inter = np.prod(np.clip(rb - lt, 0, None), axis=2)
-    area_a = np.prod(a[:, 2:] - a[:, :2], axis=1)
-    area_b = np.prod(b[:, 2:] - b[:, :2], axis=1)
-    return inter / (area_a[:, None] + area_b[None, :] - inter + 1e-12)
 
 
 def boxes_of(people: list[Person]) -> np.ndarray:
@@ -138,7 +130,7 @@ def test_adaptive_finds_the_same_people_as_the_full_pass(pets):
         st = runner.last_stats
         ref = [p for p in ref if p.score > 0.5]  # clear detections; borderline ones may flip either way
         assert len(ref) >= 2
-        iou = iou_matrix(boxes_of(ref), boxes_of(got))
+        iou = box_iou(boxes_of(ref), boxes_of(got))
         assert iou.shape[1] > 0 and np.all(iou.max(axis=1) > 0.85), (st, iou.max(axis=1))
         if st.kind == "crops":
             n_crop_frames += 1
@@ -170,7 +162,7 @@ def test_new_person_is_found_at_the_next_full_pass(pets):
     seen = []
     for k in range(11):  # full passes at 0, 5, 10; the person "enters" at frame 7
         people_k = runner(masked if k < 7 else img)
-        iou = iou_matrix(hidden[None, :], boxes_of(people_k))
+        iou = box_iou(hidden[None, :], boxes_of(people_k))
         seen.append(bool(iou.size and iou.max() > 0.8))
         if k in (7, 8, 9):
             assert runner.last_stats.kind == "crops"

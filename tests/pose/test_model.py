@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from occpos.errors import InputError
+from occpos.pose.boxes import box_iou
 from occpos.pose.manifest import default_model_path, read_manifest, sha256_file
 from occpos.pose.model import PoseModel, parse_imgsz
 from testkit import shared_path
@@ -80,8 +81,8 @@ def test_int8_model_finds_the_reference_people(pets_frames):
             continue
         assert len(people) == len(f["boxes"])
         for box, kp in zip(f["boxes"], f["keypoints"], strict=True):
-            best = max(people, key=lambda p: _iou(p.bbox, np.array(box)))
-            assert _iou(best.bbox, np.array(box)) > 0.85
+            best = max(people, key=lambda p: _iou1(p.bbox, np.array(box)))
+            assert _iou1(best.bbox, np.array(box)) > 0.85
             kp = np.array(kp)
             vis = kp[:, 2] > 0.5
             dists.append(np.hypot(*(best.keypoints[vis, :2] - kp[vis, :2]).T))
@@ -97,10 +98,8 @@ def test_info_reports_layout_licence_and_provider():
     assert d["inputs"][0]["shape"][1] == 3 and d["metadata"]["task"] == "pose"
 
 
-def _iou(a, b):
-    lt, rb = np.maximum(a[:2], b[:2]), np.minimum(a[2:], b[2:])
-    inter = np.prod(np.clip(rb - lt, 0, None))
-    return inter / (np.prod(a[2:] - a[:2]) + np.prod(b[2:] - b[:2]) - inter)
+def _iou1(a, b):
+    return float(box_iou(a, b)[0, 0])
 
 
 def test_agrees_with_frozen_ultralytics_reference(model_1280, pets_frames):
@@ -117,8 +116,8 @@ def test_agrees_with_frozen_ultralytics_reference(model_1280, pets_frames):
         people = model_1280(img)
         assert len(people) == len(f["boxes"]), f["image"]  # same people found
         for box, score, kp in zip(f["boxes"], f["scores"], f["keypoints"], strict=True):
-            best = max(people, key=lambda p: _iou(p.bbox, np.array(box)))
-            assert _iou(best.bbox, np.array(box)) > 0.95
+            best = max(people, key=lambda p: _iou1(p.bbox, np.array(box)))
+            assert _iou1(best.bbox, np.array(box)) > 0.95
             assert abs(best.score - score) < 0.01
             dists.append(np.hypot(*(best.keypoints[:, :2] - np.array(kp)[:, :2]).T))
             np.testing.assert_allclose(best.keypoints[:, 2], np.array(kp)[:, 2], atol=0.01)
@@ -139,8 +138,8 @@ def test_roi_results_are_in_frame_pixels(model_1280, pets_frames):
              and p.bbox[3] < roi[3] - 20]
     assert inner
     for p in inner:
-        q = max(part, key=lambda r: _iou(r.bbox, p.bbox))
-        assert _iou(q.bbox, p.bbox) > 0.8
+        q = max(part, key=lambda r: _iou1(r.bbox, p.bbox))
+        assert _iou1(q.bbox, p.bbox) > 0.8
         vis = p.keypoints[:, 2] > 0.5
         assert np.median(np.hypot(*(q.keypoints[vis, :2] - p.keypoints[vis, :2]).T)) < 2.0
     assert model_1280.last_timing["inference"] > 0

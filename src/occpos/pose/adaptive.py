@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from occpos.errors import InputError
+from occpos.pose.boxes import box_iou
 from occpos.pose.decode import nms_boxes
 from occpos.pose.keypoints import FrameKeypoints, Person
 
@@ -137,16 +138,6 @@ def merge_rects(rects: np.ndarray) -> list[Rect]:
 def boxes_of(people: list[Person]) -> np.ndarray:
     """People -> (M, 4) xyxy boxes in pixels."""
     return np.array([p.bbox for p in people], dtype=np.float64).reshape(-1, 4)
-
-
-def _iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(A, 4), (B, 4) xyxy -> (A, B) intersection over union."""
-    lt = np.maximum(a[:, None, :2], b[None, :, :2])
-    rb = np.minimum(a[:, None, 2:], b[None, :, 2:])
-    inter = np.prod(np.clip(rb - lt, 0, None), axis=2)
-    area_a = np.prod(a[:, 2:] - a[:, :2], axis=1)
-    area_b = np.prod(b[:, 2:] - b[:, :2], axis=1)
-    return inter / (area_a[:, None] + area_b[None, :] - inter + 1e-12)
 
 
 def _cut_mask(boxes: np.ndarray, crop: Rect, region: Rect, edge: float = EDGE_PX) -> np.ndarray:
@@ -280,7 +271,7 @@ class AdaptivePoseRunner:
         if not reason and self.coarse is not None:
             new = boxes_of(self._run(image_bgr, region, st, self.coarse))
             if len(new) and len(known):
-                new = new[~(_iou(new, known).max(axis=1) > 0.1)]  # 0.1: as _remember (same person moved)
+                new = new[~(box_iou(new, known).max(axis=1) > 0.1)]  # 0.1: as _remember (same person moved)
             st.coarse_new = len(new)
             known, age = np.concatenate([known, new]), np.concatenate([age, np.zeros(len(new), dtype=int)])
         if not reason and len(known):
@@ -345,7 +336,7 @@ class AdaptivePoseRunner:
         new = boxes_of(people)
         old, age = self._memory, self._age + 1
         if len(old) and len(new):
-            seen = _iou(old, new).max(axis=1) > 0.1  # 0.1: overlap with a new box = the same person moved
+            seen = box_iou(old, new).max(axis=1) > 0.1  # 0.1: overlap with a new box = the same person moved
             old, age = old[~seen], age[~seen]
         keep = age <= self.hold_frames
         self._memory = np.concatenate([new, old[keep]])

@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from occpos.pose.boxes import box_iou
+
 # COCO-17 per-keypoint OKS constants sigma_i (COCO keypoint evaluation, cocodataset.org/#keypoints-eval)
 OKS_SIGMAS = np.array([0.26, 0.25, 0.25, 0.35, 0.35, 0.79, 0.79, 0.72, 0.72, 0.62, 0.62,
                        1.07, 1.07, 0.87, 0.87, 0.89, 0.89]) / 10.0
@@ -75,14 +77,8 @@ def keypoint_boxes(kps: np.ndarray) -> np.ndarray:
 
 def keypoint_box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(T, 17, 3) and (D, 17, 3) keypoints -> (T, D) IoU of their keypoint boxes (0 where undefined)."""
-    A, B = keypoint_boxes(a), keypoint_boxes(b)
-    w = np.minimum(A[:, None, 2], B[None, :, 2]) - np.maximum(A[:, None, 0], B[None, :, 0])
-    h = np.minimum(A[:, None, 3], B[None, :, 3]) - np.maximum(A[:, None, 1], B[None, :, 1])
-    inter = np.clip(w, 0, None) * np.clip(h, 0, None)
-    area = lambda X: (X[:, 2] - X[:, 0]) * (X[:, 3] - X[:, 1])  # noqa: E731
-    union = area(A)[:, None] + area(B)[None, :] - inter
-    with np.errstate(invalid="ignore", divide="ignore"):
-        iou = inter / union
+    with np.errstate(invalid="ignore"):
+        iou = box_iou(keypoint_boxes(a), keypoint_boxes(b))  # NaN rows: no visible keypoint
     return np.nan_to_num(iou, nan=0.0)
 
 
