@@ -44,3 +44,12 @@ def test_landmarks_csv(tmp_path):
     p.write_text("name,u,v\nA,1,2\n")
     with pytest.raises(InputError, match="x,y"):
         load_landmarks(p)
+
+
+def test_landmarks_project_format():
+    """The map reads the project's landmark format (id,x,y,z with comments), the same reader as calibration."""
+    from testkit import REPO
+
+    lm = load_landmarks(REPO / "landmarks" / "irl_lab.csv")
+    assert len(lm) == 8 and all(isinstance(i, str) for i, _, _ in lm)
+    assert lm[0][0] == "21" and lm[0][1:] == pytest.approx((4.712, 1.999), abs=1e-3)

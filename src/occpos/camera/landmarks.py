@@ -31,7 +31,8 @@ class Table:
 
 
 def _read_table(path: str | Path, required: tuple[str, ...], optional: tuple[str, ...] = (),
-                defaults: tuple[float, ...] = ()) -> Table:
+                defaults: tuple[float, ...] = (), id_aliases: tuple[str, ...] = ()) -> Table:
+    """``id_aliases``: other accepted names of the first (id) column, e.g. ``name``."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: file not found")
@@ -52,6 +53,8 @@ def _read_table(path: str | Path, required: tuple[str, ...], optional: tuple[str
         row = [c.strip() for c in next(csv.reader([line]))]
         if header is None:
             header = [c.lower() for c in row]
+            if header and header[0] in id_aliases:
+                header[0] = "id"
             if header[: len(cols) - len(optional)] != list(cols[: len(cols) - len(optional)]) or \
                     any(h not in cols for h in header) or len(set(header)) != len(header):
                 raise InputError(f"{path}:{lineno}: header must be '{expect}', got '{line.strip()}'")
@@ -90,8 +93,12 @@ def _read_table(path: str | Path, required: tuple[str, ...], optional: tuple[str
 
 
 def read_landmarks(path: str | Path) -> Table:
-    """``id,x,y[,z]`` in world metres -> Table with values (N, 3) (z = 0 where the column is absent)."""
-    return _read_table(path, ("x", "y"), ("z",), (0.0,))
+    """``id,x,y[,z]`` in world metres -> Table with values (N, 3) (z = 0 where the column is absent).
+
+    The one landmark format of the project (calibration, ``body fit``, ``evaluate``, the map of ``track``); the id
+    column may also be headed ``name`` or ``landmark``.
+    """
+    return _read_table(path, ("x", "y"), ("z",), (0.0,), id_aliases=("name", "landmark"))
 
 
 def read_points(path: str | Path) -> Table:

@@ -114,16 +114,12 @@ def read_truth_csv(path: str | Path) -> dict[str, np.ndarray]:
 
 
 def read_landmarks_csv(path: str | Path) -> dict[str, np.ndarray]:
-    """landmarks.csv: id, x, y [, z] (m) -> id -> (2,) array (ids unique)."""
-    t = read_table(path, {"id": "str", "x": "float", "y": "float"}, {"z": "float"}, what="landmarks CSV")
-    out: dict[str, np.ndarray] = {}
-    for i, lid in enumerate(t["id"]):
-        if lid in out:
-            raise InputError(f"{path}:{i + 2}: column 'id': duplicate landmark {lid!r}")
-        out[lid] = np.array([t["x"][i], t["y"][i]])
-    if not out:
-        raise InputError(f"{path}: no landmarks")
-    return out
+    """landmarks.csv: id, x, y [, z] (m), read by :func:`occpos.camera.landmarks.read_landmarks` (the project's one
+    landmark reader) -> id -> (2,) floor array."""
+    from occpos.camera.landmarks import read_landmarks
+
+    t = read_landmarks(path)
+    return {lid: t.values[k, :2].copy() for k, lid in enumerate(t.ids)}
 
 
 def read_visits_csv(path: str | Path, landmarks: dict[str, np.ndarray] | None = None) -> list[dict]:

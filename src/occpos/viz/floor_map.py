@@ -6,7 +6,6 @@ border (back-projected onto z = 0, cut at ``max_range`` metres where the border 
 
 from __future__ import annotations
 
-import csv
 import os
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -25,26 +24,11 @@ _BORDER_SAMPLES = 16     # points per image side for the view footprint
 
 
 def load_landmarks(path: str | Path) -> list[tuple[str, float, float]]:
-    """Landmarks CSV with a header naming ``x`` and ``y`` (metres) and optionally ``name``/``landmark``/``id``
-    -> list of (name, x, y)."""
-    path = Path(path)
-    try:
-        fh = path.open(newline="", encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read landmarks file ({exc.strerror})") from None
-    with fh:
-        reader = csv.DictReader(fh)
-        cols = reader.fieldnames or []
-        if "x" not in cols or "y" not in cols:
-            raise InputError(f"{path}:1: expected a header with columns x,y (metres), got {','.join(cols)}")
-        key = next((k for k in ("name", "landmark", "id") if k in cols), None)
-        out = []
-        for i, rec in enumerate(reader, start=2):
-            try:
-                out.append((rec[key] if key else str(i - 1), float(rec["x"]), float(rec["y"])))
-            except (TypeError, ValueError):
-                raise InputError(f"{path}:{i}: x, y: expected numbers (metres)") from None
-    return out
+    """LANDMARKS.csv (``id,x,y[,z]`` metres, :func:`occpos.camera.landmarks.read_landmarks`) -> list of (id, x, y)."""
+    from occpos.camera.landmarks import read_landmarks
+
+    t = read_landmarks(path)
+    return [(lid, float(x), float(y)) for lid, (x, y, _z) in zip(t.ids, t.values, strict=True)]
 
 
 def view_footprint(camera: Any, max_range: float = 30.0) -> np.ndarray:
