@@ -69,3 +69,14 @@ def test_still_periods_and_assignment():
     assert errs["L1"] == pytest.approx(math.hypot(31.433 / 31 - 1, 31.133 / 31 - 1))
     # L2: x = (4.99 + 30 * 5.05) / 31, y = (4.99 + 30 * 5.0) / 31
     assert errs["L2"] == pytest.approx(math.hypot((4.99 + 151.5) / 31 - 5, (4.99 + 150) / 31 - 5))
+
+
+def test_text_and_markdown_tables_agree():
+    from occpos.evaluate.landmarks import table_markdown
+
+    res = {"rows": [{"landmark": "21", "x": 1.0, "y": 2.0, "error": 0.0123, "std": 0.002, "max_dev": 0.01, "n": 5,
+                     "track_id": 3}, {"landmark": "22", "n": 0}]}
+    text, md = table_text(res).splitlines(), table_markdown(res).splitlines()
+    assert text[1].split() == ["21", "1.000", "2.000", "0.012", "0.002", "0.010", "5"]
+    assert [c.strip() for c in md[2].strip("|").split("|")] == text[1].split() + ["3"]
+    assert "no estimate" in text[2] and md[3].endswith("| 0 | none |")

@@ -134,28 +134,34 @@ def assign_still_periods(periods: list[dict], landmarks: dict[str, np.ndarray],
     return visits, report
 
 
+_COLUMNS = ("ID", "x", "y", "|error|", "std", "max_dev", "n")  # the thesis' landmark table + spread columns
+_WIDTHS = (6, 8, 8, 8, 7, 7, 5)
+
+
+def _cells(r: dict) -> list[str]:
+    """One result row -> its cells (metres to mm precision); '-' where the landmark has no estimate."""
+    if r["n"] == 0:
+        return [str(r["landmark"]), "-", "-", "-", "-", "-", "0"]
+    return [str(r["landmark"]), *(f"{r[k]:.3f}" for k in ("x", "y", "error", "std", "max_dev")), str(r["n"])]
+
+
 def table_text(res: dict) -> str:
-    """Terminal table like the thesis (ID, x, y, |error|) plus spread columns."""
-    lines = [f"{'ID':>6} {'x':>8} {'y':>8} {'|error|':>8} {'std':>7} {'max_dev':>7} {'n':>5}  unit: m"]
-    for r in res["rows"]:
-        if r["n"] == 0:
-            lines.append(f"{r['landmark']:>6} {'-':>8} {'-':>8} {'-':>8} {'-':>7} {'-':>7} {0:>5}  no estimate")
-            continue
-        lines.append(f"{r['landmark']:>6} {r['x']:8.3f} {r['y']:8.3f} {r['error']:8.3f} {r['std']:7.3f} "
-                     f"{r['max_dev']:7.3f} {r['n']:5d}")
-    return "\n".join(lines)
+    """Terminal table like the thesis (ID, x, y, |error|) plus spread columns, metres."""
+    def line(cells: list[str]) -> str:
+        return " ".join(f"{c:>{w}}" for c, w in zip(cells, _WIDTHS, strict=True))
+
+    rows = [line(list(_COLUMNS)) + "  unit: m"]
+    rows += [line(_cells(r)) + ("  no estimate" if r["n"] == 0 else "") for r in res["rows"]]
+    return "\n".join(rows)
 
 
 def table_markdown(res: dict) -> str:
-    lines = ["| ID | x (m) | y (m) | \\|error\\| (m) | std (m) | max dev (m) | n | track |",
-             "|---|---:|---:|---:|---:|---:|---:|---|"]
-    for r in res["rows"]:
-        if r["n"] == 0:
-            lines.append(f"| {r['landmark']} | - | - | - | - | - | 0 | none |")
-            continue
-        lines.append(f"| {r['landmark']} | {r['x']:.3f} | {r['y']:.3f} | {r['error']:.3f} | {r['std']:.3f} | "
-                     f"{r['max_dev']:.3f} | {r['n']} | {r['track_id']} |")
-    return "\n".join(lines)
+    """The same table in Markdown, with the track each landmark's estimate came from."""
+    head = ["ID", "x (m)", "y (m)", "\\|error\\| (m)", "std (m)", "max dev (m)", "n", "track"]
+    rows = ["| " + " | ".join(head) + " |", "|---|---:|---:|---:|---:|---:|---:|---|"]
+    rows += ["| " + " | ".join([*_cells(r), "none" if r["n"] == 0 else str(r["track_id"])]) + " |"
+             for r in res["rows"]]
+    return "\n".join(rows)
 
 
 def summary_line(res: dict) -> str:
