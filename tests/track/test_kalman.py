@@ -37,3 +37,46 @@ def test_no_time_step_no_change():
     f.predict_to(3.0)
     f.predict_to(2.0)  # out-of-order time: ignored
     assert np.allclose(f.P, P0) and f.time == 3.0
+
+
+def test_bank_matches_filterpy_over_a_random_life_cycle():
+    """KalmanBank (batched) against one filterpy TrackFilter per track: births, misses, deletions, varying dt
+    (also dt = 0 and a step back in time, which leave a filter unchanged)."""
+    from occpos.track.kalman import KalmanBank
+
+    rng = np.random.default_rng(7)
+    q = 1.5
+    bank = KalmanBank(q)
+    ref: list[TrackFilter] = []          # ref[k] mirrors bank row k
+    t = 0.0
+    n_updates = n_births = n_deaths = 0
+    for _ in range(200):
+        t += float(rng.choice([0.1, 0.1, 0.05, 0.2, 0.0, -0.05, 0.37]))
+        bank.predict_to(t)
+        for f in ref:
+            f.predict_to(t)
+        if ref:
+            hit = np.flatnonzero(rng.random(len(ref)) < 0.7)      # the others miss this step
+            z = rng.normal(0, 3, (len(hit), 2))
+            A = rng.normal(0, 0.1, (len(hit), 2, 2))
+            R = A @ A.transpose(0, 2, 1) + 0.01 * np.eye(2)
+            bank.update(hit, z, R)
+            for k, zk, Rk in zip(hit, z, R, strict=True):
+                ref[k].update(zk, Rk)
+            n_updates += len(hit)
+            alive = np.flatnonzero(rng.random(len(ref)) > 0.05)
+            n_deaths += len(ref) - len(alive)
+            bank.select(alive)
+            ref = [ref[k] for k in alive]
+        m = int(rng.integers(0, 3))
+        xy = rng.uniform(-5, 5, (m, 2))
+        cov = np.eye(2) * rng.uniform(0.01, 0.1, (m, 1, 1))
+        bank.add(xy, cov, t)
+        ref += [TrackFilter(p, c, t, q) for p, c in zip(xy, cov, strict=True)]
+        n_births += m
+        assert len(bank) == len(ref)
+        if ref:
+            np.testing.assert_allclose(bank.x, np.stack([f.x for f in ref]), rtol=0, atol=1e-9)
+            np.testing.assert_allclose(bank.P, np.stack([f.P for f in ref]), rtol=0, atol=1e-9)
+            np.testing.assert_array_equal(bank.time, [f.time for f in ref])
+    assert n_updates > 500 and n_births > 100 and n_deaths > 20  # the sequence exercised every path

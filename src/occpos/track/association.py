@@ -35,10 +35,14 @@ def mahalanobis2(pred_xy: np.ndarray, pred_cov: np.ndarray, meas_xy: np.ndarray,
     T, D = len(pred_xy), len(meas_xy)
     if T == 0 or D == 0:
         return np.zeros((T, D))
-    y = meas_xy[None, :, :] - pred_xy[:, None, :]                  # (T, D, 2)
-    S = pred_cov[:, None, :, :] + meas_cov[None, :, :, :]          # (T, D, 2, 2)
-    sol = np.linalg.solve(S, y[..., None])[..., 0]                 # S^-1 y
-    return np.einsum("tdi,tdi->td", y, sol)
+    y0 = meas_xy[None, :, 0] - pred_xy[:, None, 0]                 # (T, D)
+    y1 = meas_xy[None, :, 1] - pred_xy[:, None, 1]
+    a = pred_cov[:, None, 0, 0] + meas_cov[None, :, 0, 0]          # S = [[a, b], [c, d]], (T, D) each
+    b = pred_cov[:, None, 0, 1] + meas_cov[None, :, 0, 1]
+    c = pred_cov[:, None, 1, 0] + meas_cov[None, :, 1, 0]
+    d = pred_cov[:, None, 1, 1] + meas_cov[None, :, 1, 1]
+    # y^T S^-1 y with the closed-form inverse S^-1 = [[d, -b], [-c, a]] / det
+    return (d * y0 * y0 - (b + c) * y0 * y1 + a * y1 * y1) / (a * d - b * c)
 
 
 def oks(track_kps: np.ndarray, det_kps: np.ndarray) -> np.ndarray:

@@ -10,6 +10,11 @@ standard deviation (``TrackConfig.process_noise``, m/s^2)::
              [dt^3/2, dt^2  ]]
 
 The measurement covariance ``R`` is the estimate's own 2x2 covariance (per detection, per frame).
+
+Two implementations of the same filter: :class:`TrackFilter` (one track, filterpy's ``KalmanFilter``: the tested
+reference) and :class:`KalmanBank` (every track of a tracker at once, the same equations batched over
+``(T, 4)`` states and ``(T, 4, 4)`` covariances in float64; tests/track/test_kalman.py checks it against
+filterpy to 1e-9). The tracker uses the bank: per-track filterpy calls were ~0.75 ms of a 10-person fused frame.
 """
 
 from __future__ import annotations
@@ -100,3 +105,94 @@ class TrackFilter:
         P = (I - K H) P (I - K H)^T + K R K^T (Joseph form, stays symmetric positive definite).
         """
         self.kf.update(np.asarray(xy, float).reshape(2, 1), R=np.asarray(R, float))
+
+
+class KalmanBank:
+    """The constant-velocity filters of many tracks, batched (same equations as :class:`TrackFilter`).
+
+    Row ``k`` is one track: ``x`` (T, 4) states (x, y, vx, vy) m, m/s; ``P`` (T, 4, 4) covariances; ``time``
+    (T,) s the state refers to. The owner keeps its track list aligned with the rows (:meth:`select`,
+    :meth:`add`).
+    """
+
+    def __init__(self, accel_sigma: float, speed_sigma: float = INIT_SPEED_SIGMA) -> None:
+        self.accel_sigma = float(accel_sigma)
+        self.speed_sigma = float(speed_sigma)
+        self.x = np.zeros((0, 4))
+        self.P = np.zeros((0, 4, 4))
+        self.time = np.zeros(0)
+
+    def __len__(self) -> int:
+        return len(self.x)
+
+    def add(self, xy: np.ndarray, cov: np.ndarray, time: float) -> None:
+        """Append new tracks: (M, 2) positions m, (M, 2, 2) their covariances m^2, all at ``time`` s; velocity 0
+        with variance ``speed_sigma^2`` (as :class:`TrackFilter`)."""
+        m = len(xy)
+        if m == 0:
+            return
+        x = np.zeros((m, 4))
+        x[:, :2] = xy
+        P = np.zeros((m, 4, 4))
+        P[:, :2, :2] = cov
+        P[:, 2, 2] = P[:, 3, 3] = self.speed_sigma ** 2
+        self.x = np.concatenate([self.x, x])
+        self.P = np.concatenate([self.P, P])
+        self.time = np.concatenate([self.time, np.full(m, float(time))])
+
+    def select(self, rows: np.ndarray) -> None:
+        """Keep only ``rows`` (int indices, in the order given)."""
+        self.x, self.P, self.time = self.x[rows], self.P[rows], self.time[rows]
+
+    def predict_to(self, time: float) -> None:
+        """Propagate every row to ``time`` s (rows with dt <= 0 stay unchanged): x = F x, P = F P F^T + Q."""
+        dt = float(time) - self.time                                               # (T,)
+        move = dt > 0
+        if not move.any():
+            return
+        if not move.all():
+            rows = np.flatnonzero(move)
+            x, P = self._predict(self.x[rows], self.P[rows], dt[rows])
+            self.x[rows], self.P[rows] = x, P
+            self.time[rows] = float(time)
+            return
+        self.x, self.P = self._predict(self.x, self.P, dt)
+        self.time = np.full(len(dt), float(time))
+
+    def _predict(self, x: np.ndarray, P: np.ndarray, dt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(n, 4), (n, 4, 4), (n,) s -> predicted (n, 4), (n, 4, 4)."""
+        F = np.broadcast_to(np.eye(4), (len(dt), 4, 4)).copy()
+        F[:, 0, 2] = F[:, 1, 3] = dt
+        x = x.copy()
+        x[:, :2] += dt[:, None] * x[:, 2:]
+        P = F @ P @ F.transpose(0, 2, 1)
+        q2 = self.accel_sigma ** 2
+        pp, pv, vv = q2 * 0.25 * dt ** 4, q2 * 0.5 * dt ** 3, q2 * dt ** 2         # Q blocks (module docstring)
+        for a in (0, 1):
+            P[:, a, a] += pp
+            P[:, a, a + 2] += pv
+            P[:, a + 2, a] += pv
+            P[:, a + 2, a + 2] += vv
+        return x, P
+
+    def update(self, rows: np.ndarray, z: np.ndarray, R: np.ndarray) -> None:
+        """Fold position measurements into ``rows`` (M,) (distinct): ``z`` (M, 2) m, ``R`` (M, 2, 2) m^2.
+
+        filterpy's update, batched: y = z - H x ; S = H P H^T + R ; K = P H^T S^-1 ; x = x + K y ;
+        P = (I - K H) P (I - K H)^T + K R K^T (Joseph form).
+        """
+        if len(rows) == 0:
+            return
+        x, P = self.x[rows], self.P[rows]
+        y = z - x[:, :2]                                                           # (M, 2)
+        PHT = P[:, :, :2]                                                          # (M, 4, 2) = P H^T
+        S = PHT[:, :2, :] + R                                                      # (M, 2, 2)
+        a, b, c, d = S[:, 0, 0], S[:, 0, 1], S[:, 1, 0], S[:, 1, 1]
+        det = a * d - b * c
+        SI = np.stack([d, -b, -c, a], axis=1).reshape(-1, 2, 2) / det[:, None, None]  # closed-form 2x2 inverse
+        K = PHT @ SI                                                               # (M, 4, 2)
+        x = x + np.einsum("mij,mj->mi", K, y)
+        I_KH = np.broadcast_to(np.eye(4), P.shape).copy()
+        I_KH[:, :, :2] -= K                                                        # I - K H (H = [I 0])
+        P = I_KH @ P @ I_KH.transpose(0, 2, 1) + K @ R @ K.transpose(0, 2, 1)
+        self.x[rows], self.P[rows] = x, P

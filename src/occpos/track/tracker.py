@@ -2,7 +2,8 @@
 
 One :meth:`Tracker.step` per frame (or per fused time window):
 
-1. every track's filter is predicted to the frame time (variable dt from the timestamps);
+1. every track's filter is predicted to the frame time (variable dt from the timestamps; all tracks at once in a
+   :class:`occpos.track.kalman.KalmanBank`, whose rows follow ``Tracker.tracks``);
 2. pass 1: detections with ``score >= track.high_score`` against all tracks (cost: Mahalanobis on the floor
    + ``image_cost_weight`` x (1 - OKS) in the image; gated; Hungarian);
 3. pass 2 (ByteTrack, Zhang et al. 2022): detections with ``low_score <= score < high_score`` (partly hidden
@@ -29,7 +30,7 @@ import numpy as np
 
 from occpos.estimate.records import PersonEstimate
 from occpos.track.association import assign, gated_cost, keypoint_box_iou, mahalanobis2, oks
-from occpos.track.kalman import TrackFilter
+from occpos.track.kalman import KalmanBank
 
 # re-estimate callback: (detection index, height m, height sigma m) -> new estimate or None (keep the old)
 Reestimate = Callable[[int, float, float], "PersonEstimate | None"]
@@ -87,9 +88,8 @@ class HistoryStep:
 
 @dataclass
 class Track:
-    """Internal state of one track (tentative or confirmed)."""
+    """Internal state of one track (tentative or confirmed); its Kalman state is the tracker's bank row."""
 
-    filter: TrackFilter
     height: Any                     # occpos.estimate.height.HeightFilter
     first_frame: int
     first_time: float
@@ -133,6 +133,7 @@ class Tracker:
         self._height_factory = height_factory
         self.in_view = in_view  # (N, 2) floor m -> (N,) bool; a coasting track leaving the view is deleted
         self.tracks: list[Track] = []
+        self.bank = KalmanBank(cfg.process_noise)  # row k: the Kalman state of self.tracks[k]
         self.finished: list[dict] = []          # summaries of deleted confirmed tracks
         self.histories: dict[int, list[HistoryStep]] = {}  # track id -> rows (keep_history only)
         self._next_id = 1
@@ -152,29 +153,35 @@ class Tracker:
         floor = getattr(self.cfg, "meas_sigma_floor", 0.0)
         return np.asarray(est.cov, float).reshape(2, 2) + floor ** 2 * np.eye(2)
 
+    def state(self, track: Track) -> tuple[np.ndarray, np.ndarray]:
+        """(4,) state (x, y, vx, vy) and (4, 4) covariance of one of ``self.tracks`` (copies)."""
+        k = next(k for k, t in enumerate(self.tracks) if t is track)
+        return self.bank.x[k].copy(), self.bank.P[k].copy()
+
     # ------------------------------------------------------------------ association
-    def _match(self, tracks: list[Track], dets: list[int], estimates: list[PersonEstimate],
-               fresh_frame: int | None) -> list[tuple[int, int]]:
-        """Gated Hungarian between ``tracks`` and the detections ``dets`` (indices into estimates)."""
-        if not tracks or not dets:
+    def _match(self, rows: np.ndarray, dets: list[int], meas_xy: np.ndarray, meas_cov: np.ndarray,
+               estimates: list[PersonEstimate], fresh_frame: int | None) -> list[tuple[int, int]]:
+        """Gated Hungarian between the tracks of bank ``rows`` (T,) and the detections ``dets`` (indices into
+        ``estimates``; ``meas_xy`` (N, 2) m and ``meas_cov`` (N, 2, 2) m^2 of all estimates, with the floor)
+        -> (row, detection index) pairs."""
+        if len(rows) == 0 or not dets:
             return []
         cfg = self.cfg
-        pred_xy = np.array([t.filter.kf.x[:2, 0] for t in tracks])                  # (T, 2)
-        pred_cov = np.array([t.filter.kf.P[:2, :2] for t in tracks])                # (T, 2, 2)
-        meas_xy = np.array([estimates[d].xy for d in dets], float).reshape(-1, 2)   # (D, 2)
-        meas_cov = np.array([self._R(estimates[d]) for d in dets], float).reshape(-1, 2, 2)
-        d2 = mahalanobis2(pred_xy, pred_cov, meas_xy, meas_cov)
-        dist = np.linalg.norm(meas_xy[None] - pred_xy[:, None], axis=-1)
+        pred_xy = self.bank.x[rows, :2]                                              # (T, 2)
+        pred_cov = self.bank.P[rows, :2, :2]                                         # (T, 2, 2)
+        m_xy, m_cov = meas_xy[dets], meas_cov[dets]                                  # (D, 2), (D, 2, 2)
+        d2 = mahalanobis2(pred_xy, pred_cov, m_xy, m_cov)
+        dist = np.linalg.norm(m_xy[None] - pred_xy[:, None], axis=-1)
         img = None
         if cfg.image_cost_weight > 0:
-            tk = np.array([t.keypoints for t in tracks])
+            tk = np.array([self.tracks[r].keypoints for r in rows])
             dk = np.array([estimates[d].keypoints for d in dets])
             img = 1.0 - oks(tk, dk)
             # keypoints of a track not seen in the previous frame are stale: no image information
-            stale = np.array([t.last_frame != fresh_frame for t in tracks])
+            stale = np.array([self.tracks[r].last_frame != fresh_frame for r in rows])
             img[stale] = 0.5
         cost, allowed = gated_cost(d2, dist, img, cfg.gate_mahalanobis, cfg.gate_metres, cfg.image_cost_weight)
-        return [(tracks[r], dets[c]) for r, c in assign(cost, allowed)]  # type: ignore[misc]
+        return [(int(rows[r]), dets[c]) for r, c in assign(cost, allowed)]
 
     # ------------------------------------------------------------------ step
     def step(self, frame: int, time: float, estimates: list[PersonEstimate],
@@ -187,20 +194,28 @@ class Tracker:
         cfg = self.cfg
         estimates = list(estimates)
         prev_frame = self._last_frame_seen
-        for t in self.tracks:
-            t.filter.predict_to(time)
+        self.bank.predict_to(time)
+        n = len(estimates)
+        floor2 = getattr(cfg, "meas_sigma_floor", 0.0) ** 2
+        meas_xy = np.array([e.xy for e in estimates], float).reshape(n, 2)               # (N, 2) m
+        meas_cov = np.array([e.cov for e in estimates], float).reshape(n, 2, 2) + floor2 * np.eye(2)  # = _R
         high_score = getattr(cfg, "high_score", 0.25)
         high = [i for i, e in enumerate(estimates) if e.score >= high_score]
         low = [i for i, e in enumerate(estimates) if cfg.low_score <= e.score < high_score]
-        matches = self._match(self.tracks, high, estimates, prev_frame)
-        used_tracks = {id(t) for t, _ in matches}
-        rest = [t for t in self.tracks if id(t) not in used_tracks and t.confirmed]
-        matches += self._match(rest, low, estimates, prev_frame)
+        tracks = self.tracks
+        matches = self._match(np.arange(len(tracks)), high, meas_xy, meas_cov, estimates, prev_frame)
+        matched_tracks = {k for k, _ in matches}
+        rest = np.array([k for k, t in enumerate(tracks) if k not in matched_tracks and t.confirmed], int)
+        matches += self._match(rest, low, meas_xy, meas_cov, estimates, prev_frame)
         matched_dets = {d for _, d in matches}
-        matched_tracks = {id(t) for t, _ in matches}
+        matched_tracks = {k for k, _ in matches}
 
         self.last_assignment = {}
-        for t, d in matches:
+        upd_rows = np.array([k for k, _ in matches], int)
+        upd_z = meas_xy[[d for _, d in matches]]                                         # (M, 2)
+        upd_R = meas_cov[[d for _, d in matches]]                                        # (M, 2, 2)
+        for m, (k, d) in enumerate(matches):
+            t = tracks[k]
             est = estimates[d]
             t.height.update(est.extra.get("height_measurement"))
             if reestimate is not None and t.height.known and (
@@ -209,7 +224,7 @@ class Tracker:
                 if new is not None:
                     new.extra = {**est.extra, **new.extra}
                     estimates[d] = est = new
-            t.filter.update(est.xy, self._R(est))
+                    upd_z[m], upd_R[m] = np.asarray(est.xy, float).reshape(2), self._R(est)
             t.last_frame, t.last_time = frame, float(time)
             t.keypoints, t.method, t.n_used, t.z = est.keypoints, est.method, int(est.n_used), float(est.z)
             t.extra = {k: v for k, v in est.extra.items() if k != "height_measurement" and isinstance(v, _SCALAR)}
@@ -218,34 +233,34 @@ class Tracker:
             if not t.confirmed and t.hits >= cfg.birth_hits:
                 self._confirm(t)
             self.last_assignment[d] = t.track_id
+        self.bank.update(upd_rows, upd_z, upd_R)
 
-        survivors: list[Track] = []
-        coasting = [t for t in self.tracks if id(t) not in matched_tracks and t.confirmed]
+        keep: list[int] = []
+        coasting = [k for k, t in enumerate(tracks) if k not in matched_tracks and t.confirmed]
         gone: set[int] = set()
         if self.in_view is not None and coasting:
-            seen = self.in_view(np.array([t.filter.kf.x[:2, 0] for t in coasting]))
-            gone = {id(t) for t, v in zip(coasting, seen, strict=True) if not v}
-        for t in self.tracks:
-            if id(t) in matched_tracks:
-                survivors.append(t)
+            seen = self.in_view(self.bank.x[coasting, :2])
+            gone = {k for k, v in zip(coasting, seen, strict=True) if not v}
+        for k, t in enumerate(tracks):
+            if k in matched_tracks:
+                keep.append(k)
             elif not t.confirmed:
                 continue                                  # tentative + miss: deleted
-            elif id(t) in gone:
+            elif k in gone:
                 self._finish(t, "left view")              # predicted out of the camera's view: it walked out
             elif time - t.last_time > cfg.max_coast:
                 self._finish(t)
             else:
                 t.hits = 0                                # consecutive-hit counter restarts after a miss
-                survivors.append(t)
-        self.tracks = survivors
+                keep.append(k)
+        self.tracks = [tracks[k] for k in keep]
+        if len(keep) != len(tracks):
+            self.bank.select(np.array(keep, int))
 
-        for d in high:
-            if d in matched_dets:
-                continue
+        born = [d for d in high if d not in matched_dets]
+        for d in born:
             est = estimates[d]
-            t = Track(filter=TrackFilter(np.asarray(est.xy, float), self._R(est), time,
-                                         cfg.process_noise),
-                      height=self._height_factory(), first_frame=frame, first_time=float(time),
+            t = Track(height=self._height_factory(), first_frame=frame, first_time=float(time),
                       last_frame=frame, last_time=float(time), keypoints=est.keypoints, method=est.method,
                       n_used=int(est.n_used), z=float(est.z),
                       extra={k: v for k, v in est.extra.items()
@@ -255,8 +270,9 @@ class Tracker:
                 self._confirm(t)
             self.tracks.append(t)
             self.last_assignment[d] = t.track_id
+        self.bank.add(meas_xy[born], meas_cov[born], time)
 
-        rows = [self._row(t, frame, time) for t in self.tracks if t.confirmed]
+        rows = [self._row(t, k, frame, time) for k, t in enumerate(self.tracks) if t.confirmed]
         self.last_estimates = estimates
         self._last_frame_seen = frame
         self._last_time = float(time)
@@ -286,21 +302,22 @@ class Tracker:
         t.track_id = self._next_id
         self._next_id += 1
 
-    def _row(self, t: Track, frame: int, time: float) -> TrackOutput:
-        x = t.filter.x
-        P = t.filter.P
+    def _row(self, t: Track, k: int, frame: int, time: float) -> TrackOutput:
+        """The output row of ``t``, bank row ``k``."""
         predicted = t.last_frame != frame
         if predicted:
             t.predicted_rows += 1
-        vx, vy = float(x[2]), float(x[3])
+        px, py, vx, vy = self.bank.x[k].tolist()
         speed = math.hypot(vx, vy)
-        row = TrackOutput(frame=int(frame), time=float(time), track_id=t.track_id, x=float(x[0]), y=float(x[1]),
-                          z=t.z, cov=P[:2, :2].copy(), vx=vx, vy=vy, speed=speed, heading=math.atan2(vy, vx),
+        row = TrackOutput(frame=int(frame), time=float(time), track_id=t.track_id, x=px, y=py,
+                          z=t.z, cov=self.bank.P[k, :2, :2].copy(), vx=vx, vy=vy, speed=speed,
+                          heading=math.atan2(vy, vx),
                           state="moving" if speed >= self.cfg.standing_speed else "standing",
                           height=float(t.height.height), height_known=bool(t.height.known), n_used=t.n_used,
                           predicted=predicted, method=t.method, extra=dict(t.extra))
         if self.keep_history:
-            self.histories.setdefault(t.track_id, []).append(HistoryStep(row, x, P))
+            self.histories.setdefault(t.track_id, []).append(HistoryStep(row, self.bank.x[k].copy(),
+                                                                         self.bank.P[k].copy()))
         return row
 
     # ------------------------------------------------------------------ bookkeeping
