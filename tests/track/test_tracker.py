@@ -227,3 +227,20 @@ def test_coasting_track_leaving_the_view_is_deleted():
     coast = [i for i in range(15, 30) if out[i]]
     assert coast and all(out[i][0].predicted for i in coast)
     assert 18 <= len(coast) + 15 <= 22 and tr.finished[0]["status"] == "left view"
+
+
+def test_track_confirmed_with_the_velocity_of_its_tentative_hits():
+    """People entering at 1.5 m/s: tentative hits are filtered, so the confirmed track already moves (a track
+    born with v = 0 and a tight velocity prior lags ~1.5 m/s behind at confirmation)."""
+    verr, perr = [], []
+    for seed in range(40):
+        rng = np.random.default_rng(seed)
+        tr = make_tracker(birth_hits=3)
+        v = rng.normal(0, 1, 2)
+        v *= 1.5 / np.linalg.norm(v)
+        p0 = rng.uniform(0, 5, 2)
+        rows = run(tr, [[make_estimate(p0 + v * i * DT + rng.normal(0, 0.05, 2))] for i in range(3)])[-1]
+        assert len(rows) == 1
+        verr.append(np.hypot(rows[0].vx - v[0], rows[0].vy - v[1]))
+        perr.append(np.hypot(rows[0].x - (p0[0] + v[0] * 2 * DT), rows[0].y - (p0[1] + v[1] * 2 * DT)))
+    assert np.mean(verr) < 0.6 and np.mean(perr) < 0.08

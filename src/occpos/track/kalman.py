@@ -27,9 +27,12 @@ from filterpy.kalman import KalmanFilter
 
 H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])  # z = H x: the filter observes position only
 
-# Initial velocity standard deviation of a new track: a brisk walk is ~1.5 m/s (Bohannon 1997, comfortable gait
-# speed 1.3-1.5 m/s), so 1.5 m/s covers a person entering at walking speed in any direction.
-INIT_SPEED_SIGMA = 1.5  # m/s
+# Initial velocity standard deviation of a new track: adults' comfortable gait speed is 1.3-1.5 m/s and their
+# maximum (fast) gait speed ~1.8-2.5 m/s (Bohannon 1997, Age Ageing 26:15-19), so 2 m/s covers a person entering
+# at any walking speed in any direction. Tentative tracks are filtered, so a track is confirmed with the velocity
+# its tentative hits give; the prior only shrinks it towards 0 (1.5 m/s -> 2 m/s, people entering at 1.5 m/s,
+# 0.05 m noise, 200 seeds: mean velocity error at confirmation 0.45 -> 0.42 m/s, position 0.059 -> 0.057 m).
+INIT_SPEED_SIGMA = 2.0  # m/s
 
 
 @lru_cache(maxsize=256)
