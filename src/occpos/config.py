@@ -82,6 +82,11 @@ class HeightConfig:
     min_height: float = p(1.2, "m", "measurements below this are rejected (crouching, bending)")
     max_height: float = p(2.2, "m", "measurements above this are rejected")
     min_sigma: float = p(0.01, "m", "floor of the accepted height's standard deviation (std / sqrt(k) below it)")
+    profile_window: int = p(10, "frames", "personal body profile: the last this many per-keypoint heights measured "
+                            "while fully visible are kept per track (0 = no profile: ratio x height always); short "
+                            "because they depend on the person's heading")
+    profile_max_std: float = p(0.05, "m", "a keypoint's profile height is accepted when the standard deviation of "
+                               "its window (at least half full) is below this")
 
 
 @dataclass
