@@ -183,3 +183,36 @@ def test_undetected_keypoints_never_used(thesis_camera):
     e = est.estimate(person, 1.75, 0.01)
     assert e.n_used == 7
     np.testing.assert_allclose(e.xy, [5.0, 6.0], atol=1e-6)
+
+
+@pytest.mark.parametrize("method", ["wmean", "lsq"])
+def test_personal_profile_reproduces_the_full_body_position(thesis_camera, method):
+    """A person whose proportions differ from the model (eyes/ears +0.02, shoulders -0.02 of the height: twice
+    thesis Table 4.3's spread) seen fully, then with the lower body hidden: ratio x height puts the upper body
+    several cm off; the heights measured in the full view (extra["keypoint_heights"]) put it back on the
+    full-body position."""
+    model = BodyModel.default()
+    own = model.copy()
+    own.ratios[:5] += 0.02
+    own.ratios[5:7] -= 0.02
+    est = PositionEstimator(thesis_camera, model, EstimateConfig(method=method))
+    xy, h = np.array([5.4, 6.3]), 1.85
+    full = est.estimate(synth_person(thesis_camera, own, xy, h), h, 0.01, height_known=True)
+    kh = full.extra["keypoint_heights"]
+    assert np.isfinite(kh[model.used]).all() and np.isnan(kh[~model.used]).all()
+    # not measured unless the height is known (a default height's position is no reference)
+    assert "keypoint_heights" not in est.estimate(synth_person(thesis_camera, own, xy, h), h, 0.01).extra
+    hidden = synth_person(thesis_camera, own, xy, h, hidden=tuple(LOWER_BODY))
+    profile = (kh, np.full(17, 0.01))
+    by_ratio = est.estimate(hidden, h, 0.01)
+    by_profile = est.estimate(hidden, h, 0.01, profile=profile)
+    assert np.linalg.norm(by_ratio.xy - full.xy) > 0.02
+    assert np.linalg.norm(by_profile.xy - full.xy) < 2e-3
+    assert np.linalg.norm(by_profile.xy - xy) < np.linalg.norm(by_ratio.xy - xy)
+    # a fully visible person never uses the profile (its feet give the position)
+    garbage = (np.full(17, 1.0), np.full(17, 0.01))
+    np.testing.assert_allclose(est.estimate(synth_person(thesis_camera, own, xy, h), h, 0.01,
+                                            profile=garbage).xy, full.xy)
+    # keypoints without a profile height fall back to ratio x height
+    none = (np.full(17, np.nan), np.full(17, np.nan))
+    np.testing.assert_allclose(est.estimate(hidden, h, 0.01, profile=none).xy, by_ratio.xy)

@@ -56,3 +56,36 @@ def test_known_height_is_kept_then_replaced_by_a_newer_window():
 def test_window_must_be_at_least_two():
     with pytest.raises(InputError, match="height.window"):
         HeightFilter(HeightConfig(window=1))
+
+
+def test_body_profile_from_consistent_keypoint_heights():
+    cfg = HeightConfig(window=4, profile_window=6, profile_max_std=0.03, min_sigma=0.005)
+    f = HeightFilter(cfg)
+    assert f.profile is None
+    rng = np.random.default_rng(2)
+    base = np.linspace(0.2, 1.7, 17)
+    for k in range(3):  # the window is at least half full after 3 of 6
+        kh = base + rng.normal(0, 0.01, 17)
+        kh[7:11] = np.nan                      # arms never measured
+        kh[0] = np.nan if k else kh[0]         # the nose only once: not enough samples
+        kh[16] = 1.0 + 0.2 * k                 # inconsistent: std 0.2 m
+        f.update(1.80, kh)
+        assert (f.profile is None) == (k < 2)
+    h, s = f.profile
+    assert np.isnan(h[7:11]).all() and np.isnan(h[0]) and np.isnan(h[16])
+    ok = np.isfinite(h)
+    np.testing.assert_allclose(h[ok], base[ok], atol=0.02)
+    assert np.all(s[ok] >= 0.005) and np.all(s[ok] < 0.02)
+    f.update(None, base + 0.5)                 # a frame without a height measurement adds no profile sample
+    np.testing.assert_allclose(f.profile[0][ok], h[ok])
+    before = f.profile[0].copy()
+    for _ in range(6):                         # an inconsistent window keeps the accepted heights
+        f.update(1.80, base + rng.normal(0, 0.2, 17))
+    np.testing.assert_allclose(f.profile[0][ok], before[ok])
+
+
+def test_body_profile_off():
+    f = HeightFilter(HeightConfig(profile_window=0))
+    for _ in range(20):
+        f.update(1.8, np.full(17, 1.0))
+    assert f.profile is None and f.known

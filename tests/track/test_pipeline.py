@@ -86,3 +86,39 @@ def test_tracked_static_person_not_worse_than_per_frame():
     assert np.mean(errs["kalman"]) <= np.mean(errs["raw"])
     assert np.mean(errs["kalman"]) < 0.02
     assert max(abs(h - 1.867) for h in heights) < 0.04  # +-1.5 % with the heading (see measure_height)
+
+
+def test_track_learns_a_body_profile_and_uses_it_when_the_legs_are_hidden():
+    """The per-keypoint heights measured while the person is fully visible reach the track's height filter
+    (tracker -> HeightFilter.update), and the pipeline hands that profile to the estimator: with the lower body
+    hidden, the estimate then differs from the ratio x height one."""
+    from pathlib import Path
+
+    from occpos.estimate.body import LOWER_BODY, BodyModel
+    from occpos.pose.keypoints import FrameKeypoints, Person
+    from occpos.simulate import run_scene
+
+    cam_file = Path(__file__).resolve().parents[2] / "calib" / "thesis_irl_cam.yaml"
+    cfg = Config()
+    scene = {"fps": 10.0, "frames": 40, "seed": 5, "cameras": [{"file": str(cam_file)}],
+             "people": [{"id": 1, "height": 1.80, "proportion_sigma": 0.02, "start": [5.3, 5.3],
+                         "heading": 90.0, "path": [{"pause": 4.0}]}]}
+    res = run_scene(scene)
+    cam = res.cameras[next(iter(res.cameras))]
+    pipe = TrackPipeline(cam, BodyModel.default(), cfg, method="wmean")
+    frames = res.frames[cam.name]
+    for fk in frames:
+        pipe.process(fk)
+    (track,) = [t for t in pipe.tracker.tracks if t.confirmed]
+    assert track.height.known and track.height.profile is not None
+    prof_h = track.height.profile[0]
+    assert np.isfinite(prof_h[[0, 1, 2, 5, 6]]).all()
+    last = frames[-1]
+    kp = last.people[0].keypoints.copy()
+    kp[list(LOWER_BODY), 2] = 0.0
+    hidden = FrameKeypoints(frame=last.frame + 1, time=last.time + 0.1, width=last.width, height=last.height,
+                            people=[Person(kp, score=0.9, bbox=last.people[0].bbox)])
+    out = pipe.process(hidden)
+    (est,) = out.estimates
+    plain = pipe.estimator.estimate(hidden.people[0], track.height.height, track.height.sigma)
+    assert np.linalg.norm(est.xy - plain.xy) > 1e-3

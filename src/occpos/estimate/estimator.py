@@ -102,10 +102,17 @@ class PositionEstimator:
 
     # --------------------------------------------------------------- estimate
     def estimate(self, person: Person, height: float, height_sigma: float, *, frame: int = 0,
-                 time: float = 0.0, height_known: bool = False, method: str | None = None
-                 ) -> PersonEstimate | None:
+                 time: float = 0.0, height_known: bool = False, method: str | None = None,
+                 profile: tuple[np.ndarray, np.ndarray] | None = None) -> PersonEstimate | None:
         """Floor position of ``person`` whose height is ``height`` +- ``height_sigma`` m; None when fewer than
-        ``min_keypoints`` usable keypoints remain. ``method`` overrides ``cfg.method`` ('wmean' or 'lsq')."""
+        ``min_keypoints`` usable keypoints remain. ``method`` overrides ``cfg.method`` ('wmean' or 'lsq').
+
+        ``profile`` = ((17,) heights m, (17,) sigmas m; NaN = none) is the person's own body profile
+        (:attr:`occpos.estimate.height.HeightFilter.profile`): used, where it has a keypoint, instead of
+        ratio x height when the person is not fully visible (:meth:`fully_visible`). With ``height_known`` and a
+        fully visible, upright person, ``extra["keypoint_heights"]`` (17,) gets each used keypoint's height
+        above the floor on the vertical through the estimate (+ its bias): the samples of that profile.
+        """
         cfg, body = self.cfg, self.body
         method = method or cfg.method
         kp = person.keypoints
@@ -113,9 +120,16 @@ class PositionEstimator:
         if idx.size < max(cfg.min_keypoints, 1):
             return None
         r = body.ratios[idx]
-        geo = floor_geometry(self.camera, kp[idx, :2], r * height)
+        zk = r * height                   # (n,) keypoint heights (m) and their standard deviations (m)
+        sz = r * height_sigma
+        full = self.fully_visible(person)
+        if profile is not None and not full:
+            ph, ps = profile[0][idx], profile[1][idx]
+            own = np.isfinite(ph) & np.isfinite(ps)
+            zk, sz = np.where(own, ph, zk), np.where(own, ps, sz)
+        geo = floor_geometry(self.camera, kp[idx, :2], zk)
         ok = geo.valid
-        idx, r = idx[ok], r[ok]
+        idx, r, zk, sz = idx[ok], r[ok], zk[ok], sz[ok]
         if idx.size < max(cfg.min_keypoints, 1):
             return None
         geo = _take(geo, ok)
@@ -130,7 +144,7 @@ class PositionEstimator:
             h_px = float(person.bbox[3] - person.bbox[1]) if person.bbox is not None else 100.0
         s_px = cfg.pixel_sigma * h_px / 100.0  # EstimateConfig.pixel_sigma is per 100 px of person height
         V_pix = s_px ** 2 * np.einsum("nij,nkj->nik", geo.dxy_duv, geo.dxy_duv)
-        V_h = (height_sigma * r)[:, None, None] ** 2 * _outer(geo.dxy_dz)
+        V_h = sz[:, None, None] ** 2 * _outer(geo.dxy_dz)
         V_geo = V_pix + V_h + _SIGMA_FLOOR ** 2 * np.eye(2)
 
         # robust consensus and rejection
@@ -143,6 +157,7 @@ class PositionEstimator:
             return None
         rejected = idx[~keep]
         idx, r, p, conf_w, s_body = idx[keep], r[keep], p[keep], conf_w[keep], s_body[keep]
+        zk, sz = zk[keep], sz[keep]
         geo = _take(geo, keep)
         V_pix, V_h, V_geo = V_pix[keep], V_h[keep], V_geo[keep]
 
@@ -153,21 +168,27 @@ class PositionEstimator:
         # covariance: independent part (pixel noise + body scatter) and the common height error
         N = V_pix + (s_body ** 2)[:, None, None] * np.eye(2)
         cov = Ainv @ np.einsum("nij,njk,nlk->il", W, N, W) @ Ainv.T
-        v = Ainv @ np.einsum("nij,nj->i", W, geo.dxy_dz * r[:, None])
-        cov = cov + height_sigma ** 2 * np.outer(v, v)
+        v = Ainv @ np.einsum("nij,nj->i", W, geo.dxy_dz * sz[:, None])  # dxy per sigma of the (common) height
+        cov = cov + np.outer(v, v)
 
         z, z_sigma = 0.0, float("nan")
         if method == "lsq":
-            xy, cov = self._lsq(kp[idx, :2], xy, r * height, r, idx, conf_w, s_px, s_body, height_sigma)
+            xy, cov = self._lsq(kp[idx, :2], xy, zk, idx, conf_w, s_px, s_body, sz)
         elevation = None
-        if cfg.estimate_elevation and self.fully_visible(person):
+        if cfg.estimate_elevation and full:
             elevation = self._elevation(person, xy, height, height_sigma, s_px)
             if elevation is not None:
                 xy, cov, z, z_sigma = elevation
         fp = np.full((NUM_KEYPOINTS, 2), np.nan)
         fp[idx] = p
-        extra = {"height_measurement": self.measure_height(person), "rejected": [int(i) for i in rejected],
+        hm = self.measure_height(person)
+        extra = {"height_measurement": hm, "rejected": [int(i) for i in rejected],
                  "pixel_sigma": s_px, "person_px": h_px}
+        if height_known and hm is not None and z == 0.0:
+            kh = np.full(NUM_KEYPOINTS, np.nan)
+            kh[idx] = _height_on_vertical(self.camera.center, self.camera.rays(kp[idx, :2]),
+                                          xy[None, :] + body.biases[idx])
+            extra["keypoint_heights"] = kh
         return PersonEstimate(xy=np.asarray(xy, float), cov=0.5 * (cov + cov.T), keypoints=kp.copy(), z=z,
                               z_sigma=z_sigma, score=float(person.score), n_used=int(idx.size),
                               height=float(height), height_known=bool(height_known), method=method,
@@ -181,41 +202,41 @@ class PositionEstimator:
         proj, jac = projection_jacobian(self.camera, pts)
         return uv - proj, jac
 
-    def _lsq(self, uv: np.ndarray, xy0: np.ndarray, z: np.ndarray, r: np.ndarray, idx: np.ndarray,
-             conf_w: np.ndarray, s_px: float, s_body: np.ndarray, height_sigma: float
-             ) -> tuple[np.ndarray, np.ndarray]:
-        """Gauss-Newton on the weighted reprojection error over (x, y); returns (xy (2,), cov (2, 2))."""
+    def _lsq(self, uv: np.ndarray, xy0: np.ndarray, z: np.ndarray, idx: np.ndarray, conf_w: np.ndarray,
+             s_px: float, s_body: np.ndarray, sz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Gauss-Newton on the weighted reprojection error over (x, y): (n, 2) px, (2,) m, (n,) keypoint heights
+        m, ..., (n,) their sigmas m -> (xy (2,), cov (2, 2))."""
         xy = xy0.copy()
         for _ in range(_GN_ITERS):
             res, jac = self._residuals(uv, xy, z, idx)
             if not np.all(np.isfinite(res)):
-                return xy0, self._lsq_cov(xy0, uv, z, r, idx, conf_w, s_px, s_body, height_sigma)[1]
-            Om, J = self._lsq_weights(jac, r, conf_w, s_px, height_sigma)
+                return xy0, self._lsq_cov(xy0, uv, z, idx, conf_w, s_px, s_body, sz)[1]
+            Om, J = self._lsq_weights(jac, conf_w, s_px, sz)
             A = np.einsum("nji,njk,nkl->il", J, Om, J)
             b = np.einsum("nji,njk,nk->i", J, Om, res)
             step = np.linalg.solve(A, b)
             xy = xy + step
             if np.linalg.norm(step) < 1e-6:
                 break
-        return self._lsq_cov(xy, uv, z, r, idx, conf_w, s_px, s_body, height_sigma)
+        return self._lsq_cov(xy, uv, z, idx, conf_w, s_px, s_body, sz)
 
-    def _lsq_weights(self, jac: np.ndarray, r: np.ndarray, conf_w: np.ndarray, s_px: float,
-                     height_sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    def _lsq_weights(self, jac: np.ndarray, conf_w: np.ndarray, s_px: float, sz: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
         J, Jz = jac[:, :, :2], jac[:, :, 2]
-        C = (s_px ** 2 * np.eye(2) + (height_sigma * r)[:, None, None] ** 2 * _outer(Jz)
+        C = (s_px ** 2 * np.eye(2) + sz[:, None, None] ** 2 * _outer(Jz)
              + _SIGMA_FLOOR ** 2 * np.einsum("nij,nkj->nik", J, J))
         return conf_w[:, None, None] * _inv2(C), J
 
-    def _lsq_cov(self, xy, uv, z, r, idx, conf_w, s_px, s_body, height_sigma):
+    def _lsq_cov(self, xy, uv, z, idx, conf_w, s_px, s_body, sz):
         res, jac = self._residuals(uv, xy, z, idx)
-        Om, J = self._lsq_weights(jac, r, conf_w, s_px, height_sigma)
+        Om, J = self._lsq_weights(jac, conf_w, s_px, sz)
         Jz = jac[:, :, 2]
         Ainv = np.linalg.inv(np.einsum("nji,njk,nkl->il", J, Om, J))
         N = s_px ** 2 * np.eye(2) + (s_body ** 2)[:, None, None] * np.einsum("nij,nkj->nik", J, J)
         G = np.einsum("nji,njk->nik", J, Om)  # (n, 2, 2) J^T O
         cov = Ainv @ np.einsum("nij,njk,nlk->il", G, N, G) @ Ainv.T
-        v = Ainv @ np.einsum("nij,nj->i", G, Jz * r[:, None])  # dxy/dH (up to sign)
-        return xy, cov + height_sigma ** 2 * np.outer(v, v)
+        v = Ainv @ np.einsum("nij,nj->i", G, Jz * sz[:, None])  # dxy per sigma of the height (up to sign)
+        return xy, cov + np.outer(v, v)
 
     # -------------------------------------------------------------- elevation
     def fully_visible(self, person: Person) -> bool:

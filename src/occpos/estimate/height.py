@@ -7,16 +7,28 @@ deviation is below ``max_std``, its mean (eq. 4.5) becomes the person's height w
 ``max(std / sqrt(k), min_sigma)``. Measurements outside ``[min_height, max_height]`` (crouching, bending, bad
 detections) are rejected and never enter the list. Until a height is known the population default and its
 larger uncertainty are reported. A known height is kept until a newer consistent window replaces it.
+
+Personal body profile (beyond the thesis): people's proportions differ from any body model (thesis Table 4.3:
+keypoint height ratios vary by 0.004-0.014 of the height between people; 0.01 x 1.87 m moves a head's floor
+point by ~3 cm at the thesis camera's ~35 deg). While the person is fully visible the position from the whole
+body is good, and each keypoint's own height above the floor on the vertical through that position is measured
+(:meth:`PositionEstimator.estimate` puts it in ``extra["keypoint_heights"]``). The filter keeps the last
+``height.profile_window`` of them per keypoint; a keypoint with at least ``profile_window // 2`` samples whose
+standard deviation is below ``height.profile_max_std`` has a personal height (their mean, standard deviation
+``max(std / sqrt(n), min_sigma)``). When the lower body is hidden the estimator uses these heights instead of
+ratio x height, so the upper body reproduces the position the whole body gave.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from collections import deque
 
 import numpy as np
 
 from occpos.config import HeightConfig
+from occpos.pose.schema import NUM_KEYPOINTS
 
 
 class HeightFilter:
@@ -41,14 +53,25 @@ class HeightFilter:
         self.known = False
         self.n_accepted = 0
         self.n_rejected = 0
+        n_prof = max(int(getattr(self.cfg, "profile_window", 0)), 0)
+        self._prof = np.full((n_prof, NUM_KEYPOINTS), np.nan)  # ring buffer of per-keypoint heights (m)
+        self._prof_next = 0
+        self._prof_dirty = False
+        self._prof_h = np.full(NUM_KEYPOINTS, np.nan)  # accepted personal heights (m), NaN = none yet
+        self._prof_s = np.full(NUM_KEYPOINTS, np.nan)
 
     @property
     def values(self) -> list[float]:
         """The current sliding list (oldest first)."""
         return list(self._values)
 
-    def update(self, measurement: float | None) -> None:
-        """Add one measurement (m) or None; out-of-range values are rejected."""
+    def update(self, measurement: float | None, keypoint_heights: np.ndarray | None = None) -> None:
+        """Add one height measurement (m) or None (out-of-range values are rejected), and optionally one
+        frame's (17,) keypoint heights above the floor (m, NaN = not measured) for the body profile."""
+        if keypoint_heights is not None and self._prof.shape[0] and measurement is not None:
+            self._prof[self._prof_next] = np.asarray(keypoint_heights, dtype=np.float64).reshape(NUM_KEYPOINTS)
+            self._prof_next = (self._prof_next + 1) % self._prof.shape[0]
+            self._prof_dirty = True
         if measurement is None:
             return
         m = float(measurement)
@@ -66,6 +89,26 @@ class HeightFilter:
             self.height = float(arr.mean())
             self.sigma = max(std / math.sqrt(arr.size), float(self.cfg.min_sigma))
             self.known = True
+
+    @property
+    def profile(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The personal body profile: ((17,) heights m, (17,) sigmas m), NaN for keypoints without an accepted
+        window; None while no keypoint has one (or profiles are off: ``profile_window`` 0). Like the height,
+        an accepted keypoint height is kept until a newer consistent window replaces it."""
+        if self._prof_dirty:
+            self._prof_dirty = False
+            buf = self._prof
+            n = np.isfinite(buf).sum(axis=0)                                       # (17,)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)                    # all-NaN columns
+                mean = np.nanmean(buf, axis=0)
+                std = np.nanstd(buf, axis=0, ddof=1)
+            ok = (n >= max(buf.shape[0] // 2, 2)) & (std < float(self.cfg.profile_max_std))
+            self._prof_h[ok] = mean[ok]
+            self._prof_s[ok] = np.maximum(std[ok] / np.sqrt(n[ok]), float(self.cfg.min_sigma))
+        if not np.isfinite(self._prof_h).any():
+            return None
+        return self._prof_h, self._prof_s
 
     def state(self) -> tuple[float, float, bool]:
         """(height m, sigma m, known)."""

@@ -1,7 +1,8 @@
 """Per-frame track pipeline: keypoints of one camera frame -> floor estimates -> tracker rows.
 
-For each frame: every person is estimated with the height of the track its keypoints match in the previous
-frame (OKS, :meth:`Tracker.height_hints`) or else the population default (``height.default``), and its height
+For each frame: every person is estimated with the height (and personal body profile, used while the lower body
+is hidden: :mod:`occpos.estimate.height`) of the track its keypoints match in the previous frame (keypoint-box
+IoU, :meth:`Tracker.height_hint_filters`) or else the population default (``height.default``), and its height
 measured where the estimator can (fully visible, upright); the tracker associates the estimates with its tracks
 and, only for a detection matched to a track whose known height differs from the one used, calls back to
 re-estimate that person with the track's own height before the Kalman update. So nothing is estimated twice
@@ -80,10 +81,12 @@ class TrackPipeline:
     def height_dependent(self) -> bool:
         return self.method in ("wmean", "lsq")
 
-    def _estimate(self, person: Person, height: float, sigma: float, frame: int, time: float
+    def _estimate(self, person: Person, height: float, sigma: float, frame: int, time: float,
+                  known: bool = False, profile: tuple[np.ndarray, np.ndarray] | None = None
                   ) -> PersonEstimate | None:
         if self.height_dependent:
-            est = self.estimator.estimate(person, height, sigma, frame=frame, time=time)
+            est = self.estimator.estimate(person, height, sigma, frame=frame, time=time, height_known=known,
+                                          profile=profile)
         elif self.method == "box":
             from occpos.estimate.baseline import box_bottom_estimate
 
@@ -106,10 +109,15 @@ class TrackPipeline:
         h0, s0 = self.cfg.height.default, self.cfg.height.default_sigma
         estimates: list[PersonEstimate] = []
         index: list[int] = []
-        hints = (self.tracker.height_hints(fk.keypoint_array(), (h0, s0)) if self.height_dependent
-                 else [(h0, s0)] * len(fk.people))
+        hints = (self.tracker.height_hint_filters(fk.keypoint_array()) if self.height_dependent
+                 else [None] * len(fk.people))
         for j, person in enumerate(fk.people):  # per person (keypoints are vectorised inside the estimator)
-            est = self._estimate(person, *hints[j], fk.frame, fk.time)
+            hf = hints[j]
+            if hf is None:
+                est = self._estimate(person, h0, s0, fk.frame, fk.time)
+            else:  # the matching track's own height and body profile
+                est = self._estimate(person, float(hf.height), float(hf.sigma), fk.frame, fk.time, True,
+                                     getattr(hf, "profile", None))
             if est is None:
                 continue
             if "height_measurement" not in est.extra:
@@ -122,7 +130,7 @@ class TrackPipeline:
             if not self.height_dependent:
                 return None
             self.n_reestimates += 1
-            return self._estimate(fk.people[index[i]], height, sigma, fk.frame, fk.time)
+            return self._estimate(fk.people[index[i]], height, sigma, fk.frame, fk.time, True)
 
         rows = self.tracker.step(fk.frame, fk.time, estimates, reestimate)
         t2 = _time.perf_counter()

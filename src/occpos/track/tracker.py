@@ -111,6 +111,16 @@ class Track:
         return self.track_id > 0
 
 
+def _feed_height(height: Any, est: PersonEstimate) -> None:
+    """One estimate's height measurement (and, when the estimator measured them, its per-keypoint heights for
+    the personal body profile) into a track's height object."""
+    kh = est.extra.get("keypoint_heights")
+    if kh is None:
+        height.update(est.extra.get("height_measurement"))
+    else:
+        height.update(est.extra.get("height_measurement"), kh)
+
+
 class Tracker:
     """Tracks people on the floor from per-frame :class:`PersonEstimate` lists.
 
@@ -217,7 +227,7 @@ class Tracker:
         for m, (k, d) in enumerate(matches):
             t = tracks[k]
             est = estimates[d]
-            t.height.update(est.extra.get("height_measurement"))
+            _feed_height(t.height, est)
             if reestimate is not None and t.height.known and (
                     not math.isfinite(est.height) or abs(t.height.height - est.height) > _HEIGHT_TOL):
                 new = reestimate(d, float(t.height.height), float(t.height.sigma))
@@ -265,7 +275,7 @@ class Tracker:
                       n_used=int(est.n_used), z=float(est.z),
                       extra={k: v for k, v in est.extra.items()
                              if k != "height_measurement" and isinstance(v, _SCALAR)})
-            t.height.update(est.extra.get("height_measurement"))
+            _feed_height(t.height, est)
             if cfg.birth_hits <= 1:
                 self._confirm(t)
             self.tracks.append(t)
@@ -279,14 +289,16 @@ class Tracker:
         self.frames += 1
         return rows
 
-    def height_hints(self, keypoints: np.ndarray, default: tuple[float, float]) -> list[tuple[float, float]]:
-        """(P, 17, 3) keypoints of this frame's people -> per person (height, sigma) m to estimate with.
+    def height_hint_filters(self, keypoints: np.ndarray) -> list[Any]:
+        """(P, 17, 3) keypoints of this frame's people -> per person the height object (``height_factory``'s:
+        ``.height``, ``.sigma``, and with :class:`~occpos.estimate.height.HeightFilter` ``.profile``) of the
+        track to estimate it with, or None.
 
         A person whose keypoint box overlaps (IoU >= ``_HINT_IOU``) that of a track seen in the previous frame
-        with a known height gets that track's height, so the estimate is usually right the first time and the tracker's
-        re-estimate callback is not needed; everyone else gets ``default``.
+        with a known height gets that track's, so the estimate is usually right the first time and the
+        tracker's re-estimate callback is not needed.
         """
-        out = [default] * len(keypoints)
+        out: list[Any] = [None] * len(keypoints)
         fresh = [t for t in self.tracks if t.last_frame == self._last_frame_seen and t.height.known]
         if not fresh or len(keypoints) == 0:
             return out
@@ -294,9 +306,14 @@ class Tracker:
         best = np.argmax(o, axis=0)
         for p in range(len(keypoints)):
             if o[best[p], p] >= _HINT_IOU:
-                t = fresh[best[p]]
-                out[p] = (float(t.height.height), float(t.height.sigma))
+                out[p] = fresh[best[p]].height
         return out
+
+    def height_hints(self, keypoints: np.ndarray, default: tuple[float, float]) -> list[tuple[float, float]]:
+        """(P, 17, 3) keypoints -> per person (height, sigma) m: :meth:`height_hint_filters`' track height, else
+        ``default``."""
+        return [default if h is None else (float(h.height), float(h.sigma))
+                for h in self.height_hint_filters(keypoints)]
 
     def _confirm(self, t: Track) -> None:
         t.track_id = self._next_id
