@@ -261,6 +261,9 @@ def main() -> int:
     ap.add_argument("--track-arg", action="append", default=[], help="extra argument for occpos track")
     ap.add_argument("--tune", action="store_true", help="evaluate on the fit frames 0-399 instead (for choosing "
                     "tracker parameters without looking at the test frames)")
+    ap.add_argument("--truth-shift", type=int, default=0, metavar="N",
+                    help="annotation frame f is taken as video frame f + N (fit and evaluation; checks the "
+                    "frame alignment of the annotations, use with --tune)")
     args = ap.parse_args()
     if args.tune:
         global EVAL_FRAMES
@@ -273,6 +276,11 @@ def main() -> int:
     truth = read_truth(DATA / "DERIVED_footpoint_world_View001.csv")
     targets = set(read_boxes(DATA / "annotations" / "PETS2009-S2L1-cropped.xml"))
     all_boxes = read_boxes(DATA / "annotations" / "PETS2009-S2L1.xml")
+    if args.truth_shift:
+        n = args.truth_shift
+        truth = {(f + n, i): v for (f, i), v in truth.items()}
+        targets = {(f + n, i) for f, i in targets}
+        all_boxes = {(f + n, i): v for (f, i), v in all_boxes.items()}
     hidden = hidden_set(targets, all_boxes)
     if args.no_fit:
         body, body_note = None, "default body model (--no-fit)"
@@ -281,6 +289,7 @@ def main() -> int:
     log(f"body: {body_note}")
     keval = subset(kp, args.workdir / "keypoints_eval.jsonl", EVAL_FRAMES)
     results: dict = {"body": body_note, "keypoints": str(kp), "gate_m": GATE, "frames": list(EVAL_FRAMES),
+                     "truth_shift": args.truth_shift,
                      "hidden_definition": {"occluders_px": OCCLUDERS, "person_overlap": PERSON_OVERLAP},
                      "evaluator": "occpos.evaluate.trajectory.evaluate_trajectory", "runs": {}}
     for method in (args.method, "box"):
