@@ -216,3 +216,29 @@ def test_personal_profile_reproduces_the_full_body_position(thesis_camera, metho
     # keypoints without a profile height fall back to ratio x height
     none = (np.full(17, np.nan), np.full(17, np.nan))
     np.testing.assert_allclose(est.estimate(hidden, h, 0.01, profile=none).xy, by_ratio.xy)
+
+
+@pytest.mark.parametrize("xy", [[4.7, 2.0], [5.3, 5.3], [7.0, 10.4]])
+def test_measured_height_robust_to_one_keypoint_group(thesis_camera, xy):
+    """A person whose ankles sit 0.035 x height below the model's (the benchmark's seed-0 person: 0.080 vs
+    0.116): the thesis' ankles-then-eyes height measured 1.920 m for 1.867 m and put the person 6-10 cm off at
+    that height; the joint solve over all keypoints must stay within 3 cm of the height and 5 cm of the
+    position."""
+    model = BodyModel.default()
+    own = model.copy()
+    own.ratios[ANKLES] -= 0.035
+    est = PositionEstimator(thesis_camera, model)
+    person = synth_person(thesis_camera, own, xy, 1.867)
+    h = est.measure_height(person)
+    assert abs(h - 1.867) < 0.03
+    assert np.linalg.norm(est.estimate(person, h, 0.01).xy - xy) < 0.05
+
+
+def test_measured_height_ignores_a_false_ankle(thesis_camera):
+    body = BodyModel.default()
+    est = PositionEstimator(thesis_camera, body)
+    person = synth_person(thesis_camera, body, [5.5, 6.0], 1.80)
+    # the pose model invents the left ankle at an obstacle's edge, 0.8 m nearer the camera on the floor
+    person.keypoints[ANKLES[0], :2] = thesis_camera.project(np.array([[4.7, 6.0, 0.19]]))[0]
+    m = est.measure_body(person)
+    assert m is not None and abs(m.height - 1.80) < 0.01 and np.isnan(m.keypoint_heights[ANKLES[0]])

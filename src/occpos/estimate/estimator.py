@@ -31,6 +31,8 @@ keypoint offsets) and reported when ``dz`` exceeds 3 standard deviations (height
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from occpos.camera.model import Camera
@@ -46,6 +48,27 @@ _GN_ITERS = 8  # Gauss-Newton iterations of 'lsq' (converges in 2-3 from the wme
 _OUTLIER_K = 2.0  # rejection at sqrt(t^2 + (k sigma)^2): k = 2 keeps ~86 % of honest 2-D points before t helps
 _ELEVATION_SIGNIFICANCE = 3.0  # report z when dz > 3 sigma (brief / issue 4)
 _UPRIGHT_SHOULDER_TOL = 0.06  # |z_shoulder / z_eye - r_shoulder / r_eye| above this = bending (chosen here)
+# m: a keypoint whose floor point is farther than this from the joint height solve's position leaves it (a false
+# ankle behind an obstacle); not a chi-square gate: a walking ankle swings +-stride/4 = 0.35 m (1.4 m stride)
+# about the body, the two ankles cancel, and a 3.7-sigma gate (0.26 m with the fitted 7 cm) dropped one of them,
+# which biased the height (thesis scenes, measured here: per-frame height std 0.024 -> 0.044 m while walking)
+_HEIGHT_OUTLIER_M = 0.5
+
+
+@dataclass
+class HeightMeasurement:
+    """One frame's height measurement of a fully visible, upright person (:meth:`PositionEstimator.measure_body`).
+
+    Attributes:
+        height: person height (m).
+        xy: (2,) floor position (m) solved jointly with the height.
+        keypoint_heights: (17,) height (m) of each used keypoint above the floor on the vertical through ``xy`` (+
+            its bias); NaN where the keypoint was not used (hidden, unconfident, weight 0, outlier).
+    """
+
+    height: float
+    xy: np.ndarray
+    keypoint_heights: np.ndarray
 
 
 def weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
@@ -287,63 +310,96 @@ class PositionEstimator:
 
     # ----------------------------------------------------------------- height
     def measure_height(self, person: Person) -> float | None:
-        """Person height (m) from one frame (thesis sec. 4.6, eqs. 4.1-4.4); None unless fully visible and
-        upright.
+        """Person height (m) from one frame (thesis sec. 4.6, generalised: :meth:`measure_body`); None unless
+        fully visible and upright."""
+        m = self.measure_body(person)
+        return None if m is None else m.height
 
-        The floor position comes from the ankles (at ankle height, bias-corrected); each confident eye/ear ray is
-        intersected with the vertical line through that position (closest point, eq. 4.1-4.2) and its height
-        divided by its ratio (eq. 4.4). The ankle height depends on the person's height, so this is iterated.
+    def measure_body(self, person: Person) -> HeightMeasurement | None:
+        """One frame's floor position, height and keypoint heights of a fully visible, upright person, or None.
+
+        Thesis sec. 4.6 takes the floor position from the ankles alone, then the eye/ear heights on its vertical
+        (eqs. 4.1-4.4). Here every usable keypoint takes part: its floor point at height ``z`` is linear along
+        its ray, ``p_i(z) = p_i(0) + z g_i`` (``g_i = d_xy / d_z``), and the body model says
+        ``p_i(r_i H) - beta_i = X``: two equations per keypoint, linear in ``(X, H)``, solved by weighted least
+        squares (weights (2, 2): floored confidence x the inverse of the keypoint's floor-plane pixel noise plus
+        the body model's scatter ``sigma_i``). The lever arm between the feet's steep rays and the head's
+        shallow ones fixes ``H``. Why not the ankles alone: people's proportions differ from the model's
+        (thesis Table 4.3: ratio std 0.004-0.014); with the ankles as the only floor reference their error
+        moves the measured height of the whole person (a simulated 1.867 m person whose ankles sit 0.035 x
+        height below the model measured 1.913 m, and its track stood 6 cm off); the joint solve spreads it over
+        all keypoints (measured, docs/accuracy.md). A keypoint farther than ``_HEIGHT_OUTLIER_M`` from the
+        solution (a false ankle) is dropped and the solve repeated; without an ankle left: None.
         Upright: eyes/ears above shoulders above hips above knees above ankles in the image, and the shoulder
-        height consistent with the eye height (bending fails this).
+        height consistent with the eye/ear height (bending fails this). ``body fit`` measures the heights of
+        people without a given height with this same method, so fitted ratios and measured heights agree.
 
-        The eyes sit ~8 cm in front of the ankles' vertical, so the measured height depends on the heading by
-        about +-1.5 % (simulated 1.867 m person, zero noise: 1.838 m facing the camera, 1.889 m facing away).
-        That error is position-consistent: at the measured height the eyes' floor points fall on the ankles'
-        vertical, which is what the tracker needs. Measured here: taking the ears only (on the head's axis)
-        makes the height heading-independent (1.860-1.877 m) but the tracked positions worse (a static
-        simulated person 0.7 -> 3.8 cm; thesis scenes, 4 people: static 3.8 -> 4.4 cm, lower body hidden
-        7.6 -> 8.0 cm; PETS unchanged), so the eyes stay.
+        ``keypoint_heights``: each used keypoint's height above the floor where its ray passes closest to the
+        vertical through ``X + beta_i`` (eqs. 4.1-4.2), vectorised.
         """
         kp, body, cfg = person.keypoints, self.body, self.cfg
-        c = (kp[:, 2] >= cfg.min_keypoint_conf) & (kp[:, 2] > 0)
+        c = (kp[:, 2] >= cfg.min_keypoint_conf) & (kp[:, 2] > 0) & np.isfinite(kp).all(axis=1)
         if not (c[ANKLES].any() and c[EYES_EARS].any() and c[SHOULDERS].any() and c[HIPS].any()
                 and c[KNEES].any()):
             return None
         v = kp[:, 1]
 
         def vmean(group: np.ndarray) -> float:
-            g = group[c[group]]
-            return float(v[g].mean())
+            return float(v[group[c[group]]].mean())
 
         order = [vmean(EYES_EARS), vmean(SHOULDERS), vmean(HIPS), vmean(KNEES), vmean(ANKLES)]
         if not all(a < b for a, b in zip(order[:-1], order[1:], strict=True)):
             return None
-        ank = ANKLES[c[ANKLES]]
-        heads = EYES_EARS[c[EYES_EARS]]
-        sh = SHOULDERS[c[SHOULDERS]]
-        cam_c = self.camera.center
-        rays = self.camera.rays(kp[np.concatenate([ank, heads, sh]), :2])  # one undistortion for all
-        if not np.all(np.isfinite(rays)) or np.any(rays[: ank.size, 2] >= 0):
-            return None
-        rays_a, rays_h, rays_s = np.split(rays, [ank.size, ank.size + heads.size])
-        H = self.default_height
-        for _ in range(6):  # the ankle plane depends on H: fixed point, converges in 2-3 steps (r_ankle << 1)
-            s_a = (body.ratios[ank] * H - cam_c[2]) / rays_a[:, 2]
-            F = (cam_c[:2] + s_a[:, None] * rays_a[:, :2] - body.biases[ank]).mean(axis=0)
-            z_head = _height_on_vertical(cam_c, rays_h, F + body.biases[heads])
-            if not np.all(np.isfinite(z_head)) or np.any(z_head <= 0):
+        idx = np.flatnonzero(c & body.used)
+        r = body.ratios[idx]
+        z0 = r * self.default_height                              # any plane: p_i(z) is linear in z
+        geo = floor_geometry(self.camera, kp[idx, :2], z0)
+        ok = geo.valid & (np.abs(geo.dxy_dz).sum(axis=1) < 1e3)  # a ray within ~0.1 deg of horizontal: no lever
+        idx, r, z0, geo = idx[ok], r[ok], z0[ok], _take(geo, ok)
+        g = geo.dxy_dz                                            # (n, 2) m/m
+        b = geo.xy - z0[:, None] * g - body.biases[idx]           # (n, 2) m: p_i(0) - beta_i
+        A = np.zeros((idx.size, 2, 3))
+        A[:, 0, 0] = A[:, 1, 1] = 1.0
+        A[:, :, 2] = -r[:, None] * g                              # X - r_i H g_i = b_i
+        conf_w = np.maximum(kp[idx, 2], cfg.conf_floor)
+        h_px = float(np.ptp(kp[idx, 1])) / max(float(np.ptp(r)), 0.5)  # image height of the person (px)
+        s_px = cfg.pixel_sigma * h_px / 100.0
+        V = (s_px ** 2 * np.einsum("nij,nkj->nik", geo.dxy_duv, geo.dxy_duv)
+             + (body.sigmas[idx] ** 2 + _SIGMA_FLOOR ** 2)[:, None, None] * np.eye(2))
+        W = conf_w[:, None, None] * _inv2(V)
+        keep = np.ones(idx.size, bool)
+        theta = None
+        for _ in range(3):
+            if not keep[np.isin(idx, ANKLES)].any() or keep.sum() < 4:
                 return None
-            H_new = float(np.mean(z_head / body.ratios[heads]))
-            done = abs(H_new - H) < 1e-4
-            H = H_new
-            if done:
+            At, Wt = A[keep], W[keep]
+            M = np.einsum("nji,njk,nkl->il", At, Wt, At)
+            if np.linalg.cond(M) > 1e10:
+                return None
+            theta = np.linalg.solve(M, np.einsum("nji,njk,nk->i", At, Wt, b[keep]))
+            dist = np.linalg.norm(np.einsum("nij,j->ni", A, theta) - b, axis=1)  # (n,) m
+            bad = keep & (dist > _HEIGHT_OUTLIER_M)
+            if not bad.any():
                 break
-        z_sh = _height_on_vertical(cam_c, rays_s, F + body.biases[sh])
-        ratio_meas = float(np.mean(z_sh)) / float(np.mean(z_head))
-        ratio_model = float(body.ratios[sh].mean() / body.ratios[heads].mean())
+            keep &= ~(dist >= dist[keep].max())                    # drop the worst one, solve again
+        else:
+            return None
+        X, H = theta[:2], float(theta[2])
+        if not (np.isfinite(H) and H > 0):
+            return None
+        cam_c = self.camera.center
+        rays = self.camera.rays(kp[idx, :2])
+        z = _height_on_vertical(cam_c, rays, X[None, :] + body.biases[idx])
+        heads, sh = np.isin(idx, EYES_EARS) & keep, np.isin(idx, SHOULDERS) & keep
+        if not heads.any() or not sh.any():
+            return None
+        ratio_meas = float(np.mean(z[sh])) / float(np.mean(z[heads]))
+        ratio_model = float(body.ratios[idx[sh]].mean() / body.ratios[idx[heads]].mean())
         if not np.isfinite(ratio_meas) or abs(ratio_meas - ratio_model) > _UPRIGHT_SHOULDER_TOL:
             return None
-        return H if np.isfinite(H) and H > 0 else None
+        heights = np.full(NUM_KEYPOINTS, np.nan)
+        heights[idx[keep]] = z[keep]
+        return HeightMeasurement(height=H, xy=X.copy(), keypoint_heights=heights)
 
 
 def _height_on_vertical(center: np.ndarray, rays: np.ndarray, xy: np.ndarray) -> np.ndarray:
