@@ -6,7 +6,8 @@
       occluders (scene built here from ../shared/data/wildtrack-calibration, or scenes/wildtrack_multicam.yaml
       when it exists and --scene is given).
   python scripts/bench_fusion.py throughput [--frames 3000] [--cameras 10] [--people 10]
-      aggregator core (sync + cluster + fuse + track) macro-messages/s and CPU %, without MQTT.
+      aggregator core (sync + cluster + fuse + track) macro-messages/s, CPU % and ms per stage, without MQTT,
+      on decoded messages (decoding timed apart).
   python scripts/bench_fusion.py mqtt [--frames 2000]
       the same load end to end through a real Mosquitto (publishers in a child process).
   python scripts/bench_fusion.py scaling
@@ -189,27 +190,49 @@ def synthetic_messages(n_cameras: int, n_people: int, n_frames: int, fps: float 
     return msgs
 
 
-def core_rate(n_cameras: int, n_people: int, n_frames: int) -> dict:
+def core_rate(n_cameras: int, n_people: int, n_frames: int, keypoints: bool = False) -> dict:
+    """Aggregator core on decoded messages, as ``occpos aggregate`` runs it without the transport: every message
+    is encoded to its JSON payload beforehand; the timed loop decodes each payload (timed apart:
+    ``decode_ms_per_frame``) and pushes it, then polls (sync + cluster + fuse + track, ``ms_per_frame``; the
+    engine's own fuse / track split in ``stage_ms_per_frame``)."""
     from occpos.config import Config
     from occpos.fuse.engine import FusionEngine
+    from occpos.fuse.messages import decode_estimates, encode_estimates
 
-    msgs = synthetic_messages(n_cameras, n_people, n_frames)
+    raw = synthetic_messages(n_cameras, n_people, n_frames)
+    payloads = [encode_estimates(m.camera, m.frame, m.time, m.estimates, include_keypoints=keypoints) for m in raw]
+    del raw
     eng = FusionEngine(Config(), fps=10.0, expected=[f"cam{c:02d}" for c in range(n_cameras)])
-    w0, c0 = time.perf_counter(), time.process_time()
+    clock, cpu_clock = time.perf_counter, time.thread_time
+    w0, c0 = clock(), cpu_clock()
     frames = 0
-    for m in msgs:
+    decode = decode_cpu = 0.0
+    for p in payloads:
+        d0, dc0 = clock(), cpu_clock()
+        m = decode_estimates(p, keypoints=False)
+        decode += clock() - d0
+        decode_cpu += cpu_clock() - dc0
         eng.push(m)
         frames += len(eng.poll())
     frames += len(eng.flush())
-    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
-    return {"cameras": n_cameras, "people": n_people, "frames": frames, "wall_s": wall,
-            "macro_per_s": frames / wall, "ms_per_frame": 1000 * wall / frames, "cpu_ms_per_frame": 1000 * cpu / frames,
-            "macro_per_cpu_s": frames / cpu, "cpu_percent": 100 * cpu / wall,
+    total, total_cpu = clock() - w0, cpu_clock() - c0
+    wall, cpu = total - decode, total_cpu - decode_cpu
+    st = eng.stage_s
+    return {"cameras": n_cameras, "people": n_people, "frames": frames, "keypoints_in_payload": keypoints,
+            "wall_s": wall, "macro_per_s": frames / wall, "ms_per_frame": 1000 * wall / frames,
+            "cpu_ms_per_frame": 1000 * cpu / frames, "macro_per_cpu_s": frames / cpu,
+            "cpu_percent": 100 * total_cpu / total,
+            "decode_ms_per_frame": 1000 * decode / frames, "decode_cpu_ms_per_frame": 1000 * decode_cpu / frames,
+            "with_decode_macro_per_s": frames / total, "with_decode_macro_per_cpu_s": frames / total_cpu,
+            "stage_cpu_ms_per_frame": {"sync": 1000 * (cpu - st["fuse"] - st["track"]) / frames,
+                                       "cluster_fuse": 1000 * st["fuse"] / frames, "track": 1000 * st["track"] / frames,
+                                       "decode": 1000 * decode_cpu / frames},
+            "payload_bytes_per_message": sum(map(len, payloads)) / len(payloads),
             "load_avg_1min": os.getloadavg()[0]}
 
 
 def throughput(args: argparse.Namespace) -> dict:
-    r = core_rate(args.cameras, args.people, args.frames)
+    r = core_rate(args.cameras, args.people, args.frames, keypoints=not args.no_keypoints)
     print(json.dumps(r), file=sys.stderr)
     return r
 
@@ -331,7 +354,7 @@ def main() -> None:
     ap.add_argument("--json", type=Path, default=None, help="write the result here")
     ap.add_argument("--fuse", action="append", metavar="KEY=VALUE",
                     help="accuracy: override a fuse config parameter (repeatable), e.g. negative_evidence=false")
-    ap.add_argument("--no-keypoints", action="store_true", help="mqtt: messages without keypoints")
+    ap.add_argument("--no-keypoints", action="store_true", help="mqtt, throughput: messages without keypoints")
     args = ap.parse_args()
     fn = {"accuracy": accuracy, "throughput": throughput, "mqtt": mqtt_throughput, "scaling": scaling}[args.what]
     res = fn(args)

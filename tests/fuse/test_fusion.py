@@ -116,3 +116,30 @@ def test_vectorised_groups_match_fuse_mean():
         assert np.allclose(f.xy, ref.xy) and np.allclose(f.cov, ref.cov)
         assert f.extra["cameras"] == ref.extra["cameras"] and f.extra["gated_out"] == ref.extra["gated_out"]
     assert sum(f.extra["gated_out"] for f in fast) >= 1
+
+
+def test_window_columns_give_the_same_fusion():
+    """fuse_window on the decoded messages' columns (the engine's path) equals fuse_window building them from the
+    estimates: people seen by 1-4 cameras, an outlier, missing heights."""
+    from occpos.config import Config
+    from occpos.fuse.engine import fuse_window
+    from occpos.fuse.messages import EstimateArrays, decode_estimates, encode_estimates
+
+    rng = np.random.default_rng(5)
+    cfg = Config()
+    msgs = []
+    for c in range(4):
+        ests = [make_estimate(p + rng.normal(0, 0.05, 2) + (1.5 if (c, k) == (3, 2) else 0), camera=f"c{c}",
+                              height=float("nan") if k == 1 else 1.75, height_known=k == 0,
+                              extra={"height_measurement": 1.8} if c == k else {})
+                for k, p in enumerate(rng.uniform(0, 6, (5, 2))) if k <= c + 1]
+        msgs.append(decode_estimates(encode_estimates(f"c{c}", 3, 0.3, ests, include_keypoints=False),
+                                     keypoints=False))
+    ests = [e for m in msgs for e in m.estimates]
+    a = fuse_window(ests, cfg, arrays=EstimateArrays.concat([m.arrays for m in msgs]))
+    b = fuse_window(ests, cfg)
+    assert len(a) == len(b) >= 5
+    for x, y in zip(a, b, strict=True):
+        assert np.allclose(x.xy, y.xy, atol=1e-12) and np.allclose(x.cov, y.cov, atol=1e-12)
+        assert (x.camera, x.n_used, x.extra["gated_out"]) == (y.camera, y.n_used, y.extra["gated_out"])
+        assert np.isnan(x.height) == np.isnan(y.height) and (np.isnan(x.height) or x.height == y.height)

@@ -85,3 +85,22 @@ def test_fast_decoding_path_matches_the_checked_one():
     obj["people"][1]["cov"] = [0.01, 0.02, 0.01]  # not positive definite
     with pytest.raises(MessageError, match=r"people\[1\]\.cov: not positive definite"):
         decode_estimates(json.dumps(obj).encode(), keypoints=False)
+
+
+def test_decoded_columns_match_the_estimates():
+    """decode_estimates also returns the estimates' numbers as columns (fusion reads those); they must say what
+    the estimates say, NaN where a height or measurement is missing."""
+    from occpos.fuse.messages import EstimateArrays
+
+    ests = [make_estimate([1.0, 2.0], camera="c1", height=float("nan"), score=0.5, n_used=7),
+            make_estimate([3.0, -1.5], camera="c1", extra={"height_measurement": 1.81}, height_known=True,
+                          cov=np.array([[0.02, 0.004], [0.004, 0.01]]), z=0.05)]
+    m = decode_estimates(encode_estimates("c1", 7, 12.5, ests, include_keypoints=False), keypoints=False)
+    assert m.arrays is not None
+    ref = EstimateArrays.from_estimates(m.estimates)
+    for k in ("xy", "cov", "num", "hm", "cams"):
+        assert np.array_equal(getattr(m.arrays, k), getattr(ref, k), equal_nan=True), k
+    assert np.isnan(m.arrays.hm[0]) and m.arrays.hm[1] == pytest.approx(1.81)
+    assert np.isnan(m.arrays.num[0, 3]) and m.arrays.num[1, 4] == 1.0 and m.arrays.num[0, 2] == 7
+    # a record the fast path does not take (keypoints to parse): estimates as before, no columns
+    assert decode_estimates(encode_estimates("c1", 7, 12.5, ests, include_keypoints=True)).arrays is None

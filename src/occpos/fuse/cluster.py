@@ -37,17 +37,20 @@ def _sparse_distances(xy: np.ndarray, cov: np.ndarray, cameras: np.ndarray,
     ij = cKDTree(pts).query_pairs(max_distance, output_type="ndarray") if n > 1 else np.zeros((0, 2), int)
     if not finite:  # non-finite positions never merge
         ij = ij[np.isfinite(xy[ij]).all(axis=(1, 2))]
-    ij = ij[cameras[ij[:, 0]] != cameras[ij[:, 1]]]
-    i, j = ij[:, 0], ij[:, 1]                                # (P,) candidate pairs, i < j
-    ddx, ddy = xy[i, 0] - xy[j, 0], xy[i, 1] - xy[j, 1]
-    a = cov[i, 0, 0] + cov[j, 0, 0]                         # summed covariance S = [[a, b], [b, c]]
-    b = cov[i, 0, 1] + cov[j, 0, 1]
-    c = cov[i, 1, 1] + cov[j, 1, 1]
+    i, j = ij[:, 0], ij[:, 1]
+    other = cameras[i] != cameras[j]
+    i, j = i[other], j[other]                                # (P,) candidate pairs, i < j
+    dx, dy = (xy[i] - xy[j]).T
+    c3 = cov.reshape(n, 4)[:, [0, 1, 3]]                     # (N, 3) distinct entries cxx, cxy, cyy
+    a, b, c = (c3[i] + c3[j]).T                              # summed covariance S = [[a, b], [b, c]]
     det = a * c - b * b
-    num = c * ddx * ddx - 2.0 * b * ddx * ddy + a * ddy * ddy  # d^T adj(S) d; d^T S^-1 d = num / det
+    num = (c * dx - 2.0 * b * dy) * dx + a * dy * dy         # d^T adj(S) d; d^T S^-1 d = num / det
     ok = det > 0
-    d = np.sqrt(np.clip(num / np.where(ok, det, 1.0), 0.0, _CAP ** 2))
-    d[~ok] = FORBIDDEN
+    if ok.all():
+        d = np.sqrt(np.clip(num / det, 0.0, _CAP ** 2))
+    else:
+        d = np.sqrt(np.clip(num / np.where(ok, det, 1.0), 0.0, _CAP ** 2))
+        d[~ok] = FORBIDDEN
     dist = np.full((n, n), FORBIDDEN)
     dist[i, j] = d
     dist[j, i] = d
@@ -90,16 +93,17 @@ def cluster_arrays(xy: np.ndarray, cov: np.ndarray, cams: np.ndarray, cluster_di
     # (complete linkage never joins two components; components are usually one person each)
     edge = pd <= cluster_distance
     ei, ej = pi[edge], pj[edge]
-    comp = _edge_components(n, ei, ej)
+    comp = _edge_components(n, ei, ej)                       # label = smallest member index
     order = np.argsort(comp, kind="stable")
-    _, start, size = np.unique(comp[order], return_index=True, return_counts=True)
+    sc = comp[order]
+    start = np.flatnonzero(np.r_[True, sc[1:] != sc[:-1]])
+    size = np.diff(np.r_[start, n])
     # a component whose every pair is an edge (within the cut) ends as one cluster under complete linkage
-    edges = np.bincount(comp[ei], minlength=n)[comp[order[start]]]
+    edges = np.bincount(comp[ei], minlength=n)[sc[start]]
     simple = edges == size * (size - 1) // 2
     bounds = np.r_[start, n]
-    groups: list[list[int]] = []
-    for k in np.flatnonzero(simple):
-        groups.append(order[bounds[k]:bounds[k + 1]].tolist())
+    ol, bl = order.tolist(), bounds.tolist()
+    groups: list[list[int]] = [ol[bl[k]:bl[k + 1]] for k in np.flatnonzero(simple).tolist()]
     hard = np.flatnonzero(~simple)
     if hard.size:
         from scipy.cluster.hierarchy import fcluster, linkage

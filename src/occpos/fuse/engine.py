@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import time
 from collections import deque
 from dataclasses import dataclass
 from typing import Any
@@ -24,13 +25,14 @@ from occpos.errors import InputError
 from occpos.estimate.records import PersonEstimate
 from occpos.fuse.cluster import cluster_arrays
 from occpos.fuse.fusion import JointBody, fuse_groups, fuse_joint
-from occpos.fuse.messages import CameraMessage
+from occpos.fuse.messages import CameraMessage, EstimateArrays
 from occpos.fuse.sync import MacroMessage, TimeSync
 
 log = logging.getLogger("occpos.fuse")
 
 FPS_SAMPLES = 5       # messages per camera used to estimate the frame rate when none is configured
 DEFAULT_FPS = 10.0    # used when too few messages to estimate it (WILDTRACK's 10 fps)
+_I2 = np.eye(2)
 
 
 @dataclass
@@ -65,27 +67,27 @@ def estimate_fps(times: dict[str, list[float]]) -> float | None:
 
 
 def fuse_window(estimates: list[PersonEstimate], cfg: Any, cameras: dict[str, Camera] | None = None,
-                body: JointBody | None = None, present: list[str] | None = None) -> list[PersonEstimate]:
+                body: JointBody | None = None, present: list[str] | None = None,
+                arrays: EstimateArrays | None = None) -> list[PersonEstimate]:
     """Cluster one window's estimates (all cameras) and fuse each cluster (``cfg`` is the full Config).
 
     ``present``: the cameras with a message in this window (also those that saw nobody); with camera models,
     ``fuse.negative_evidence`` uses them to drop single-camera clusters the others should see (visibility.py).
+    ``arrays``: the estimates' columns when the caller has them (decoded messages), else built here.
     """
     fc = cfg.fuse
     if not estimates:
         return []
     n = len(estimates)
-    xy = np.array([e.xy for e in estimates], dtype=np.float64).reshape(n, 2)
-    cov = np.array([e.cov for e in estimates], dtype=np.float64).reshape(n, 2, 2)
-    codes: dict[str, int] = {}
-    cams = np.array([codes.setdefault(e.camera, len(codes)) for e in estimates])
+    if arrays is None or len(arrays) != n:
+        arrays = EstimateArrays.from_estimates(estimates)
+    xy, cov, cams = arrays.xy, arrays.cov, arrays.cams
     # per-camera covariances miss model errors (pose, body shape): a floor in the clustering distance only
-    ccov = cov + np.eye(2) * fc.cluster_sigma ** 2 if fc.cluster_sigma > 0 else cov
-    pairs: list = []
-    groups, dist = cluster_arrays(xy, ccov, cams, fc.cluster_distance, fc.max_distance, pairs=pairs)
+    ccov = cov + _I2 * fc.cluster_sigma ** 2 if fc.cluster_sigma > 0 else cov
+    groups, dist = cluster_arrays(xy, ccov, cams, fc.cluster_distance, fc.max_distance)
     if fc.reattach:
         groups = reattach_singletons(groups, xy, ccov, cams, fc.cluster_distance, fc.max_distance)
-    xy_k, cov_k = xy, cov
+    arrays_k = arrays
     if fc.negative_evidence and cameras and present and len(present) >= 2:
         kept = drop_unseen(groups, xy, estimates, present, cameras, fc)
         if len(kept) != len(groups):  # re-index what is left (fuse_groups labels every estimate it is given)
@@ -95,11 +97,9 @@ def fuse_window(estimates: list[PersonEstimate], cfg: Any, cameras: dict[str, Ca
             groups = [pos[g].tolist() for g in kept]
             estimates = [estimates[i] for i in idx]
             dist = dist[np.ix_(idx, idx)]
-            xy_k, cov_k = xy[idx], cov[idx]
-            pairs = []  # indices changed: fuse_groups uses the dense matrix
+            arrays_k = arrays.take(idx)
     if not (fc.joint and body is not None and cameras):
-        return fuse_groups(estimates, groups, dist, fc.gate, fc.common_sigma, xy=xy_k, cov=cov_k,
-                           pairs=pairs or None)
+        return fuse_groups(estimates, groups, dist, fc.gate, fc.common_sigma, arrays=arrays_k)
     out = []
     for g in groups:
         members = [estimates[i] for i in g]
@@ -201,6 +201,9 @@ class FusionEngine:
         self._due_since: float | None = None
         self._t0: float | None = None  # wall clock of the first poll (expected cameras not yet seen count from it)
         self.frames = 0
+        # CPU time of the calling thread spent clustering + fusing, and tracking (s; not inflated by other
+        # threads or processes taking the core, unlike the wall clock)
+        self.stage_s = {"fuse": 0.0, "track": 0.0}
         self.events: deque[str] = deque(maxlen=1000)  # recent events (a flapping camera cannot grow memory)
 
     # ------------------------------------------------------------------ input
@@ -283,10 +286,19 @@ class FusionEngine:
     # ------------------------------------------------------------------ output
     def process(self, macro: MacroMessage) -> FusedFrame:
         """Cluster, fuse and track one macro-message."""
-        ests = [e for m in macro.messages for e in m.estimates]
-        fused = fuse_window(ests, self.cfg, self.cameras, self.body, present=macro.cameras)
+        msgs = macro.messages
+        ests = [e for m in msgs for e in m.estimates]
+        arrays = None
+        if all(m.arrays is not None and len(m.arrays) == len(m.estimates) for m in msgs):
+            arrays = EstimateArrays.concat([m.arrays for m in msgs])  # type: ignore[misc]  # one camera each
+        t0 = time.thread_time()
+        fused = fuse_window(ests, self.cfg, self.cameras, self.body, present=macro.cameras, arrays=arrays)
+        t1 = time.thread_time()
         rows = self.tracker.step(macro.index, macro.time, fused)
         self._attach_cameras(rows, fused)
+        t2 = time.thread_time()
+        self.stage_s["fuse"] += t1 - t0
+        self.stage_s["track"] += t2 - t1
         self.frames += 1
         return FusedFrame(macro, fused, rows)
 
@@ -336,6 +348,7 @@ class FusionEngine:
 
     def summary(self) -> dict:
         s: dict[str, Any] = {"fused_frames": self.frames, "fps": self.fps, "window_s": self.window,
+                             "stage_s": dict(self.stage_s),
                              "cameras": {c: {"messages": st.messages, "stale_events": st.stale_events,
                                              "stale_now": st.stale} for c, st in sorted(self.states.items())},
                              "events": list(self.events)[-100:]}

@@ -29,10 +29,12 @@ import numpy as np
 
 from occpos.camera.model import Camera
 from occpos.estimate.records import PersonEstimate
+from occpos.fuse.messages import EstimateArrays
 
 _HUBER_K = 2.5      # Huber threshold in sigma units for keypoint residuals (robust IRLS; common choice 1.345-3)
 _GN_ITERS = 10      # Gauss-Newton iterations (converges in 3-5 from the mean in tests)
 _GN_TOL = 1e-6      # m: stop when the update is smaller
+_I2 = np.eye(2)
 
 
 @dataclass
@@ -93,103 +95,70 @@ def inv2(m: np.ndarray) -> np.ndarray:
 
 
 def fuse_groups(estimates: list[PersonEstimate], groups: list[list[int]], dist: np.ndarray, gate: float = 3.5,
-                common_sigma: float = 0.0, xy: np.ndarray | None = None,
-                cov: np.ndarray | None = None, pairs: list | None = None) -> list[PersonEstimate]:
+                common_sigma: float = 0.0, arrays: EstimateArrays | None = None) -> list[PersonEstimate]:
     """:func:`fuse_mean` of every group at once (vectorised over estimates; ``dist`` the (N, N) clustering
     distances, whose squares are the gate's Mahalanobis distances). Same results as calling fuse_mean per group.
-    ``xy`` (N, 2) and ``cov`` (N, 2, 2): the estimates' arrays when the caller has them already; ``pairs``
-    the (i, j, d) arrays of every pair with a distance below FORBIDDEN (``cluster_arrays(pairs=...)``)."""
+    ``arrays``: the estimates' columns when the caller has them (else built here).
+
+    Every per-group sum is one product with the (G, N) membership matrix (kept members only), every per-group
+    minimum / maximum one reduction over it: a fixed handful of NumPy calls per window, whatever G.
+    """
     n = len(estimates)
-    if xy is None:
-        xy = np.array([e.xy for e in estimates], float).reshape(n, 2)
-    if cov is None:
-        cov = np.array([e.cov for e in estimates], float).reshape(n, 2, 2)
-    info = inv2(cov)                                                              # (N, 2, 2)
+    if arrays is None or len(arrays) != n:
+        arrays = EstimateArrays.from_estimates(estimates)
+    xy, cov = arrays.xy, arrays.cov
     G = len(groups)
     sizes = np.fromiter((len(g) for g in groups), int, G)
     flat = np.fromiter((i for g in groups for i in g), int, int(sizes.sum()))
     labels = np.empty(n, int)
     labels[flat] = np.repeat(np.arange(G), sizes)
-    # medoid of every group at once: least summed distance to its own group's members
-    if pairs is None:
-        same = labels[:, None] == labels[None, :]
-        score = np.where(same, dist, 0.0).sum(axis=1)                             # (N,)
-    else:  # from the pair list: within-group pairs not in it are at the FORBIDDEN distance
-        from occpos.fuse.cluster import FORBIDDEN
-
-        pi, pj, pd = pairs
-        w_in = labels[pi] == labels[pj]
-        pi, pj, pd = pi[w_in], pj[w_in], pd[w_in]
-        score = np.zeros(n)
-        score += np.bincount(pi, pd, n)
-        score += np.bincount(pj, pd, n)
-        found = np.bincount(pi, minlength=n) + np.bincount(pj, minlength=n)
-        score += (sizes[labels] - 1 - found) * FORBIDDEN
-    order = np.lexsort((score, labels))                                           # by group, then score
-    first = np.r_[0, np.flatnonzero(np.diff(labels[order])) + 1]
-    medoid = np.empty(G, int)
-    medoid[labels[order[first]]] = order[first]
+    member = labels[None, :] == np.arange(G)[:, None]                             # (G, N) membership
+    # medoid of every group: least summed distance to its own group's members (first such, as argmin picks)
+    score = np.where(member[labels], dist, 0.0).sum(axis=1)                        # (N,)
+    medoid = np.argmin(np.where(member, score[None, :], np.inf), axis=1)           # (G,)
     keep = (dist[np.arange(n), medoid[labels]] <= gate) | (sizes[labels] < 3)
     keep[medoid] = True
-    w = info * keep[:, None, None]
-    info_sum = np.stack([np.bincount(labels, w[:, i, j], G) for i in (0, 1) for j in (0, 1)],
-                        axis=1).reshape(G, 2, 2)                                 # sum C_i^-1 per group
-    wx = np.einsum("nij,nj->ni", w, xy)
-    vec = np.stack([np.bincount(labels, wx[:, 0], G), np.bincount(labels, wx[:, 1], G)], axis=1)
-    P = inv2(info_sum)                                                           # P = (sum C_i^-1)^-1
-    x = np.einsum("gij,gj->gi", P, vec)                                          # x = P sum C_i^-1 x_i
-    used = np.bincount(labels, keep, G).astype(int)
-    P[used >= 2] += np.eye(2) * common_sigma ** 2
-    return _records(estimates, groups, labels, keep, used, x, P)
-
-
-def _records(estimates: list[PersonEstimate], groups: list[list[int]], labels: np.ndarray, keep: np.ndarray,
-             used: np.ndarray, x: np.ndarray, P: np.ndarray) -> list[PersonEstimate]:
-    """The fused record of every group (what :func:`_merged_record` gives per group), with the per-member
-    sums and means vectorised: (N,) labels / keep, (G,) members used, (G, 2) xy, (G, 2, 2) covariances."""
-    n, G = len(estimates), len(groups)
-    nan = float("nan")
-    attrs = np.array([(e.z, e.score, e.n_used, e.height, e.height_known, e.time,
-                       nan if (v := e.extra.get("height_measurement")) is None else v) for e in estimates],
-                     dtype=float).reshape(n, 7)
-    z, sc, nu, h, hk, t, hm = attrs.T
-    k = keep.astype(float)
-    lab = labels
+    W = member & keep[None, :]                                                     # (G, N) kept members
+    info = inv2(cov)                                                              # (N, 2, 2)
+    hm = arrays.hm
+    z, sc, nu, h, hk, t = arrays.num.T
     finite_h = np.isfinite(h)
-    known = (hk > 0) & finite_h & keep
-    n_known = np.bincount(lab, known, G)
-    n_fin = np.bincount(lab, finite_h & keep, G)
     h0 = np.where(finite_h, h, 0.0)
-    height = np.where(n_known > 0, np.bincount(lab, h0 * known, G) / np.maximum(n_known, 1),
-                      np.where(n_fin > 0, np.bincount(lab, h0 * (finite_h & keep), G) / np.maximum(n_fin, 1),
-                               np.nan))
-    hm_ok = np.isfinite(hm) & keep
-    n_hm = np.bincount(lab, hm_ok, G)
-    hm_mean = np.bincount(lab, np.where(hm_ok, hm, 0.0), G) / np.maximum(n_hm, 1)
-    z_mean = np.bincount(lab, z * k, G) / used
-    t_mean = np.bincount(lab, t * k, G) / used
-    n_sum = np.bincount(lab, nu * k, G)
-    s_max = np.full(G, -np.inf)
-    np.maximum.at(s_max, lab[keep], sc[keep])
-    # best member: most keypoints used, then highest score (the first such, as max() picks)
-    cand = np.flatnonzero(keep)
-    o = cand[np.lexsort((cand, -sc[cand], -nu[cand], lab[cand]))]
-    first = np.r_[0, np.flatnonzero(np.diff(lab[o])) + 1]
-    best = np.empty(G, int)
-    best[lab[o[first]]] = o[first]
+    hm_ok = np.isfinite(hm)
+    known = (hk > 0) & finite_h
+    cols = np.column_stack([info.reshape(n, 4), np.einsum("nij,nj->ni", info, xy), z, t, nu,
+                            known, h0 * known, finite_h, h0, hm_ok, np.where(hm_ok, hm, 0.0)])  # (N, 15)
+    sums = W.astype(float) @ cols                                                  # (G, 15) per-group sums
+    P = inv2(sums[:, :4].reshape(G, 2, 2))                                         # P = (sum C_i^-1)^-1
+    x = np.einsum("gij,gj->gi", P, sums[:, 4:6])                                   # x = P sum C_i^-1 x_i
+    used = W.sum(axis=1)
+    P[used >= 2] += _I2 * common_sigma ** 2
+    z_mean, t_mean, n_sum = sums[:, 6] / used, sums[:, 7] / used, sums[:, 8]
+    n_known, n_fin, n_hm = sums[:, 9], sums[:, 11], sums[:, 13]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        height = np.where(n_known > 0, sums[:, 10] / n_known, sums[:, 12] / n_fin)  # known heights, else finite
+    hm_mean = sums[:, 14] / np.maximum(n_hm, 1)
+    s_max = np.where(W, sc[None, :], -np.inf).max(axis=1)
+    # best member: most keypoints used, then highest score, then the first (as max() picks)
+    nu_w = np.where(W, nu[None, :], -np.inf)
+    top = W & (nu_w == nu_w.max(axis=1)[:, None])
+    best = np.argmax(np.where(top, sc[None, :], -np.inf), axis=1)
+    keep_l = keep.tolist()
+    names = [e.camera for e in estimates]
     out = []
-    for g in range(G):
-        members = groups[g]
-        b = estimates[best[g]]
-        label = ";".join(sorted({estimates[i].camera for i in members if keep[i]}))
-        extra = {"cameras": label, "members": int(used[g]),
-                 "height_measurement": float(hm_mean[g]) if n_hm[g] else None,
-                 "cameras_all": ";".join(sorted({estimates[i].camera for i in members})),
-                 "gated_out": len(members) - int(used[g])}
+    # per group only the record itself (Python scalars from .tolist(): indexing NumPy arrays per item is slower)
+    for g, (members, bi, u, zm, sm, ns, hg, nk, hmm, nh, tm) in enumerate(zip(
+            groups, best.tolist(), used.tolist(), z_mean.tolist(), s_max.tolist(), n_sum.tolist(), height.tolist(),
+            n_known.tolist(), hm_mean.tolist(), n_hm.tolist(), t_mean.tolist(), strict=True)):
+        b = estimates[bi]
+        label_all = ";".join(sorted({names[i] for i in members}))
+        label = label_all if u == len(members) else ";".join(sorted({names[i] for i in members if keep_l[i]}))
+        extra = {"cameras": label, "members": int(u), "height_measurement": hmm if nh else None,
+                 "cameras_all": label_all, "gated_out": len(members) - int(u)}
         out.append(PersonEstimate(
-            xy=x[g].copy(), cov=P[g].copy(), keypoints=b.keypoints, z=float(z_mean[g]), score=float(s_max[g]),
-            n_used=int(n_sum[g]), height=float(height[g]), height_known=bool(n_known[g]), method="fused",
-            camera=label, frame=b.frame, time=float(t_mean[g]), floor_points=None, bbox=b.bbox, extra=extra))
+            xy=x[g], cov=P[g], keypoints=b.keypoints, z=zm, score=sm, n_used=int(ns), height=hg,
+            height_known=bool(nk), method="fused", camera=label, frame=b.frame, time=tm, floor_points=None,
+            bbox=b.bbox, extra=extra))
     return out
 
 

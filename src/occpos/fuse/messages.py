@@ -25,6 +25,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
+from operator import attrgetter
 from typing import Any
 
 import numpy as np
@@ -51,6 +52,53 @@ class MessageError(ValueError):
         self.kind = kind
 
 
+_NUM_FIELDS = ("z", "score", "n_used", "height", "height_known", "time")
+
+
+@dataclass
+class EstimateArrays:
+    """The numbers fusion uses of N estimates, as columns (one array per quantity instead of N objects).
+
+    Attributes:
+        xy: (N, 2) floor positions m; cov: (N, 2, 2) covariances m^2;
+        num: (N, 6) [z m, score, n_used, height m (NaN = unknown), height_known 0/1, time s];
+        hm: (N,) this frame's height measurement m (NaN = none); cams: (N,) int camera codes.
+    """
+
+    xy: np.ndarray
+    cov: np.ndarray
+    num: np.ndarray
+    hm: np.ndarray
+    cams: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.xy)
+
+    @classmethod
+    def from_estimates(cls, estimates: list[PersonEstimate]) -> EstimateArrays:
+        """Columns of ``estimates`` (camera codes in order of first appearance)."""
+        n = len(estimates)
+        codes: dict[str, int] = {}
+        get = attrgetter(*_NUM_FIELDS)
+        return cls(np.array([e.xy for e in estimates], np.float64).reshape(n, 2),
+                   np.array([e.cov for e in estimates], np.float64).reshape(n, 2, 2),
+                   np.array([tuple(map(float, get(e))) for e in estimates], np.float64).reshape(n, 6),
+                   np.array([e.extra.get("height_measurement") for e in estimates], np.float64).reshape(n),
+                   np.array([codes.setdefault(e.camera, len(codes)) for e in estimates], int).reshape(n))
+
+    @classmethod
+    def concat(cls, parts: list[EstimateArrays]) -> EstimateArrays:
+        """One window's columns from one part per camera (part k gets camera code k)."""
+        sizes = [len(p) for p in parts]
+        return cls(np.concatenate([p.xy for p in parts]), np.concatenate([p.cov for p in parts]),
+                   np.concatenate([p.num for p in parts]), np.concatenate([p.hm for p in parts]),
+                   np.repeat(np.arange(len(parts)), sizes))
+
+    def take(self, idx: np.ndarray) -> EstimateArrays:
+        """The rows ``idx`` (int indices)."""
+        return EstimateArrays(self.xy[idx], self.cov[idx], self.num[idx], self.hm[idx], self.cams[idx])
+
+
 @dataclass
 class CameraMessage:
     """One camera frame's estimates (what a node publishes and the synchroniser queues).
@@ -59,6 +107,8 @@ class CameraMessage:
         camera: camera id; frame: frame index; time: capture time (s, node clock + offset).
         estimates: the per-person estimates (``camera``, ``frame``, ``time`` filled in).
         sent: publication wall clock (s) or NaN; received: arrival wall clock at the aggregator (s) or NaN.
+        arrays: the estimates' numbers as columns, set by :func:`decode_estimates` (their ``xy`` / ``cov`` are
+            views into it); None when built otherwise. Whoever edits ``estimates`` afterwards sets it to None.
     """
 
     camera: str
@@ -67,6 +117,7 @@ class CameraMessage:
     estimates: list[PersonEstimate] = field(default_factory=list)
     sent: float = float("nan")
     received: float = float("nan")
+    arrays: EstimateArrays | None = field(default=None, repr=False, compare=False)
 
 
 def _r(v: float, nd: int) -> float:
@@ -113,10 +164,11 @@ _NUM = (int, float)
 _isfinite = math.isfinite
 
 
-def _person_fast(p: Any, camera: str, frame: int, time: float) -> PersonEstimate | None:
-    """:func:`_person` for the common well-formed record without keypoints to parse (a few type checks, no
-    per-field helper calls; ~3x cheaper); None when anything is unusual: the caller then runs :func:`_person`,
-    which names the problem."""
+def _person_fast(p: Any) -> tuple | None:
+    """The numbers of a well-formed person record without keypoints to parse (a few type checks, no per-field
+    helper calls): ``(x, y, cxx, cxy, cyy, z, score, n_used, height, height_known, height_measurement, method)``
+    with NaN for a missing height / measurement; None when anything is unusual: the caller then runs
+    :func:`_person`, which names the problem."""
     try:
         x, y = p["xy"]
         cxx, cxy, cyy = p["cov"]
@@ -136,14 +188,36 @@ def _person_fast(p: Any, camera: str, frame: int, time: float) -> PersonEstimate
         return None
     if cxx <= 0 or cyy <= 0 or cxx * cyy - cxy * cxy <= 0:
         return None
-    extra: dict[str, Any] = {"no_keypoints": True}
-    if hm is not None:
-        extra["height_measurement"] = float(hm)
-    return PersonEstimate(
-        xy=np.array([x, y], float), cov=np.array([[cxx, cxy], [cxy, cyy]], float), keypoints=np.zeros((17, 3)),
-        z=float(z), score=float(score), n_used=n_used, height=float("nan") if h is None else float(h),
-        height_known=bool(p.get("height_known", False)), method=str(p.get("method", "wmean")), camera=camera,
-        frame=frame, time=time, extra=extra)
+    return (x, y, cxx, cxy, cyy, z, score, n_used, _NAN if h is None else h, bool(p.get("height_known", False)),
+            _NAN if hm is None else hm, p.get("method", "wmean"))
+
+
+_NAN = float("nan")
+
+
+def _columns(rows: list[tuple], camera: str, frame: int, time: float) -> tuple[list[PersonEstimate], EstimateArrays]:
+    """Estimates and their columns from :func:`_person_fast` tuples: one array per message, the estimates' ``xy``
+    and ``cov`` are views into it (one array allocation per message instead of three per person)."""
+    n = len(rows)
+    A = np.array([r[:11] for r in rows], np.float64).reshape(n, 11)
+    xy = A[:, 0:2]
+    cov = A[:, [2, 3, 3, 4]].reshape(n, 2, 2)
+    num = np.empty((n, 6))
+    num[:, :5] = A[:, [5, 6, 7, 8, 9]]
+    num[:, 5] = time
+    arrays = EstimateArrays(xy, cov, num, A[:, 10].copy(), np.zeros(n, int))
+    zeros = np.zeros((17, 3))  # shared read-only stand-in for keypoints that were not parsed
+    zeros.flags.writeable = False
+    ests = []
+    for k, r in enumerate(rows):
+        hm = r[10]
+        extra: dict[str, Any] = {"no_keypoints": True}
+        if hm == hm:  # not NaN
+            extra["height_measurement"] = float(hm)
+        ests.append(PersonEstimate(
+            xy=xy[k], cov=cov[k], keypoints=zeros, z=float(r[5]), score=float(r[6]), n_used=r[7], height=float(r[8]),
+            height_known=r[9], method=str(r[11]), camera=camera, frame=frame, time=time, extra=extra))
+    return ests, arrays
 
 
 def _person(p: Any, where: str, camera: str, frame: int, time: float, keypoints: bool = True) -> PersonEstimate:
@@ -217,14 +291,20 @@ def decode_estimates(payload: bytes, max_bytes: int = 1_000_000, received: float
     people = obj.get("people")
     if not isinstance(people, list):
         raise MessageError("malformed", "people: expected a list")
-    ests = []
-    for j, p in enumerate(people):
-        e = None if keypoints and isinstance(p, dict) and p.get("keypoints") is not None else \
-            _person_fast(p, camera, frame, time)
-        ests.append(e if e is not None else _person(p, f"people[{j}]", camera, frame, time, keypoints))
+    rows = []
+    for p in people:
+        r = None if keypoints and isinstance(p, dict) and p.get("keypoints") is not None else _person_fast(p)
+        if r is None:
+            break
+        rows.append(r)
+    arrays = None
+    if len(rows) == len(people):  # the common case: every record well-formed, no keypoints to parse
+        ests, arrays = _columns(rows, camera, frame, time)
+    else:
+        ests = [_person(p, f"people[{j}]", camera, frame, time, keypoints) for j, p in enumerate(people)]
     sent = obj.get("sent")
     sent_f = _num(sent, "sent") if sent is not None else float("nan")
-    return CameraMessage(camera, frame, time, ests, sent=sent_f, received=received)
+    return CameraMessage(camera, frame, time, ests, sent=sent_f, received=received, arrays=arrays)
 
 
 def encode_tracks(frame: int, time: float, rows: list[dict]) -> bytes:

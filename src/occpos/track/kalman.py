@@ -26,6 +26,11 @@ from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 
 H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])  # z = H x: the filter observes position only
+_I4 = np.eye(4)
+# where the three blocks of Q (position-position, position-velocity, velocity-velocity) sit in the (4, 4) matrix
+_QPP = np.diag([1.0, 1.0, 0.0, 0.0])
+_QPV = np.eye(4, k=2) + np.eye(4, k=-2)
+_QVV = np.diag([0.0, 0.0, 1.0, 1.0])
 
 # Initial velocity standard deviation of a new track: adults' comfortable gait speed is 1.3-1.5 m/s and their
 # maximum (fast) gait speed ~1.8-2.5 m/s (Bohannon 1997, Age Ageing 26:15-19), so 2 m/s covers a person entering
@@ -164,19 +169,17 @@ class KalmanBank:
 
     def _predict(self, x: np.ndarray, P: np.ndarray, dt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(n, 4), (n, 4, 4), (n,) s -> predicted (n, 4), (n, 4, 4)."""
-        F = np.broadcast_to(np.eye(4), (len(dt), 4, 4)).copy()
+        if (dt == dt[0]).all():  # the usual case: every track was at the previous frame's time
+            F, Q = transition(float(dt[0])), process_noise(float(dt[0]), self.accel_sigma)
+            return x @ F.T, F @ P @ F.T + Q
+        F = np.broadcast_to(_I4, (len(dt), 4, 4)).copy()
         F[:, 0, 2] = F[:, 1, 3] = dt
         x = x.copy()
         x[:, :2] += dt[:, None] * x[:, 2:]
-        P = F @ P @ F.transpose(0, 2, 1)
         q2 = self.accel_sigma ** 2
-        pp, pv, vv = q2 * 0.25 * dt ** 4, q2 * 0.5 * dt ** 3, q2 * dt ** 2         # Q blocks (module docstring)
-        for a in (0, 1):
-            P[:, a, a] += pp
-            P[:, a, a + 2] += pv
-            P[:, a + 2, a] += pv
-            P[:, a + 2, a + 2] += vv
-        return x, P
+        Q = (q2 * 0.25 * dt ** 4)[:, None, None] * _QPP + (q2 * 0.5 * dt ** 3)[:, None, None] * _QPV \
+            + (q2 * dt ** 2)[:, None, None] * _QVV                               # Q blocks (module docstring)
+        return x, F @ P @ F.transpose(0, 2, 1) + Q
 
     def update(self, rows: np.ndarray, z: np.ndarray, R: np.ndarray) -> None:
         """Fold position measurements into ``rows`` (M,) (distinct): ``z`` (M, 2) m, ``R`` (M, 2, 2) m^2.
@@ -195,7 +198,6 @@ class KalmanBank:
         SI = np.stack([d, -b, -c, a], axis=1).reshape(-1, 2, 2) / det[:, None, None]  # closed-form 2x2 inverse
         K = PHT @ SI                                                               # (M, 4, 2)
         x = x + np.einsum("mij,mj->mi", K, y)
-        I_KH = np.broadcast_to(np.eye(4), P.shape).copy()
-        I_KH[:, :, :2] -= K                                                        # I - K H (H = [I 0])
+        I_KH = _I4 - K @ H                                                         # (M, 4, 4)
         P = I_KH @ P @ I_KH.transpose(0, 2, 1) + K @ R @ K.transpose(0, 2, 1)
         self.x[rows], self.P[rows] = x, P
