@@ -32,7 +32,8 @@ import numpy as np
 
 from occpos.estimate.records import PersonEstimate
 
-try:  # optional accelerator (not a dependency): 3x faster parsing; same accept/reject decisions here
+try:  # a dependency (pyproject): 2.3x (no keypoints) to 4x (with keypoints) faster parsing of these messages
+    # than json.loads, measured here; same accept/reject decisions. json stays the fallback.
     from orjson import JSONDecodeError as _FastJSONError
     from orjson import loads as _loads
 except ImportError:  # pragma: no cover - depends on the environment
