@@ -6,15 +6,24 @@ from occpos.errors import InputError
 from occpos.estimate.height import HeightFilter
 
 
-def test_default_until_a_consistent_window():
+def test_default_until_measured_then_interim_until_a_consistent_window():
     cfg = HeightConfig()
     f = HeightFilter(cfg)
-    assert f.state() == (cfg.default, cfg.default_sigma, False)
+    assert f.state() == (cfg.default, cfg.default_sigma, False) and not f.measured
+    f.update(None)
+    assert f.state() == (cfg.default, cfg.default_sigma, False) and not f.measured
     rng = np.random.default_rng(0)
     values = 1.83 + rng.normal(0, 0.01, cfg.window)
-    for v in values[:-1]:
+    sigmas = []
+    for n, v in enumerate(values[:-1], start=1):
         f.update(v)
-        assert not f.known and f.height == cfg.default
+        # interim: the prior N(default, default_sigma^2) with n measurements of sigma max_std (their spread is less)
+        w0, wm = 1 / cfg.default_sigma ** 2, n / cfg.max_std ** 2
+        assert not f.known and f.measured
+        assert f.height == pytest.approx((w0 * cfg.default + wm * values[:n].mean()) / (w0 + wm))
+        sigmas.append(f.sigma)
+    assert sigmas[0] == pytest.approx(1 / np.sqrt(1 / cfg.default_sigma ** 2 + 1 / cfg.max_std ** 2))
+    assert all(a >= b for a, b in zip(sigmas, sigmas[1:])) and min(sigmas) >= cfg.min_sigma
     f.update(values[-1])
     assert f.known
     assert f.height == pytest.approx(values.mean())
@@ -26,9 +35,16 @@ def test_noisy_window_is_not_accepted():
     cfg = HeightConfig(max_std=0.03)
     f = HeightFilter(cfg)
     rng = np.random.default_rng(1)
-    for v in 1.75 + rng.normal(0, 0.10, 3 * cfg.window):
-        f.update(float(np.clip(v, 1.3, 2.1)))
-    assert not f.known and f.height == cfg.default and f.sigma == cfg.default_sigma
+    vals = np.clip(1.75 + rng.normal(0, 0.10, 3 * cfg.window), 1.3, 2.1)
+    for v in vals:
+        f.update(float(v))
+    assert not f.known and f.measured
+    # the interim height takes the window's own spread (~0.1 m) as the measurement noise, not max_std
+    window = vals[-cfg.window:]
+    s_m = window.std(ddof=1)
+    w0, wm = 1 / cfg.default_sigma ** 2, cfg.window / s_m ** 2
+    assert f.height == pytest.approx((w0 * cfg.default + wm * window.mean()) / (w0 + wm))
+    assert f.sigma == pytest.approx(1 / np.sqrt(w0 + wm)) and f.sigma > 0.02
 
 
 def test_crouching_and_missing_measurements_are_ignored():

@@ -29,9 +29,9 @@ def test_track_height_used_and_estimated_once(tmp_path, thesis_camera):
     assert pipe.n_reestimates <= 5, pipe.n_reestimates
     assert pipe.n_estimates == 60 + pipe.n_reestimates
     err_late = np.mean([np.hypot(r.rows[0].x - tr[r.frame][0], r.rows[0].y - tr[r.frame][1]) for r in late])
-    # the same walk estimated with the 1.75 m default only (height filter never accepts)
+    # the same walk estimated with the 1.75 m default only (every height measurement rejected as out of range)
     cfg = Config()
-    cfg.height.max_std = 1e-9
+    cfg.height.min_height, cfg.height.max_height = 2.5, 2.6
     pipe2 = TrackPipeline(thesis_camera, None, cfg)
     res2 = [pipe2.process(fk) for fk in read_keypoints(kp)]
     err_default = np.mean([np.hypot(r.rows[0].x - tr[r.frame][0], r.rows[0].y - tr[r.frame][1])

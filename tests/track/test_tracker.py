@@ -244,3 +244,25 @@ def test_track_confirmed_with_the_velocity_of_its_tentative_hits():
         verr.append(np.hypot(rows[0].vx - v[0], rows[0].vy - v[1]))
         perr.append(np.hypot(rows[0].x - (p0[0] + v[0] * 2 * DT), rows[0].y - (p0[1] + v[1] * 2 * DT)))
     assert np.mean(verr) < 0.6 and np.mean(perr) < 0.08
+
+
+def test_measured_but_not_yet_known_height_is_used_for_reestimates():
+    """Three height measurements (HeightFilter window 15: not 'known' yet) already move the track's height off
+    the default, and the tracker re-estimates the detection with it; output rows still say height_known False."""
+    from occpos.estimate.height import HeightFilter
+    from occpos.track.tracker import Tracker
+
+    cfg = Config()
+    cfg.track.birth_hits = 1
+    tr = Tracker(cfg.track, cfg.height, height_factory=lambda: HeightFilter(cfg.height))
+    calls = []
+
+    def re(i, h, s):
+        calls.append((h, s))
+        return make_estimate([1.0, 1.0], height=h)
+
+    rows = []
+    for k in range(4):
+        rows = tr.step(k, k * DT, [make_estimate([1.0, 1.0], height=1.75, height_measurement=1.90)], reestimate=re)
+    assert calls and all(h > 1.85 and s < cfg.height.default_sigma for h, s in calls)
+    assert rows[0].height > 1.85 and not rows[0].height_known

@@ -111,6 +111,11 @@ class Track:
         return self.track_id > 0
 
 
+def _measured(height: Any) -> bool:
+    """The height object's height is worth estimating with: known, or (HeightFilter) measured at least once."""
+    return bool(height.known or getattr(height, "measured", False))
+
+
 def _feed_height(height: Any, est: PersonEstimate) -> None:
     """One estimate's height measurement (and, when the estimator measured them, its per-keypoint heights for
     the personal body profile) into a track's height object."""
@@ -228,7 +233,7 @@ class Tracker:
             t = tracks[k]
             est = estimates[d]
             _feed_height(t.height, est)
-            if reestimate is not None and t.height.known and (
+            if reestimate is not None and _measured(t.height) and (
                     not math.isfinite(est.height) or abs(t.height.height - est.height) > _HEIGHT_TOL):
                 new = reestimate(d, float(t.height.height), float(t.height.sigma))
                 if new is not None:
@@ -299,7 +304,7 @@ class Tracker:
         tracker's re-estimate callback is not needed.
         """
         out: list[Any] = [None] * len(keypoints)
-        fresh = [t for t in self.tracks if t.last_frame == self._last_frame_seen and t.height.known]
+        fresh = [t for t in self.tracks if t.last_frame == self._last_frame_seen and _measured(t.height)]
         if not fresh or len(keypoints) == 0:
             return out
         o = keypoint_box_iou(np.array([t.keypoints for t in fresh]), np.asarray(keypoints, float))  # (T, P)
