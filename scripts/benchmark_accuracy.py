@@ -257,6 +257,41 @@ def pets(work: Path, force: bool) -> tuple[str, dict | None]:
         json.loads(out.read_text())
 
 
+# PETS checks on the training frames 0-399 only (evaluate_pets.py --tune): annotation alignment and the tracker's
+# motion parameters at 7 frames/s. Evaluation frames 400-794 are scored once, with the defaults.
+PETS_SHIFTS = (-1, 0, 1)
+PETS_GRID = ((1.5, 0.10), (0.7, 0.10), (3.0, 0.10), (1.5, 0.05), (1.5, 0.15))  # (process_noise, meas_sigma_floor)
+
+
+def pets_checks(work: Path) -> list[dict]:
+    """evaluate_pets.py --tune runs: truth shifted by PETS_SHIFTS frames, then the PETS_GRID tracker settings."""
+    import yaml
+
+    script = REPO / "scripts" / "evaluate_pets.py"
+    cache = next((c for c in (work / "pets" / "keypoints_1280.jsonl", REPO / "runs" / "pets" / "keypoints_1280.jsonl")
+                  if c.is_file()), None)
+    if cache is None:
+        return []
+    runs = [({"truth_shift": n}, ["--truth-shift", str(n)]) for n in PETS_SHIFTS if n != 0]
+    for pn, floor in PETS_GRID:
+        cfg = work / f"pets_tune_{pn}_{floor}.yaml"
+        cfg.write_text(yaml.safe_dump({"track": {"process_noise": pn, "meas_sigma_floor": floor}}))
+        runs.append(({"process_noise": pn, "meas_sigma_floor": floor, "truth_shift": 0},
+                     ["--track-arg=--config", f"--track-arg={cfg}"]))
+    out = []
+    for i, (setting, extra) in enumerate(runs):
+        js = work / f"pets_tune_{i}.json"
+        cmd = [sys.executable, str(script), "--tune", "--keypoints", str(cache), "--workdir",
+               str(work / f"pets_tune_{i}"), "--json", str(js), *extra]
+        r = run(cmd, work / f"pets_tune_{i}.log")
+        if r.returncode or not js.is_file():
+            log(f"PETS check {setting} failed (rc {r.returncode})")
+            continue
+        out.append({"setting": setting, "runs": json.loads(js.read_text())["runs"]})
+        log(f"PETS check {setting}: done")
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--workdir", type=Path, default=REPO / "runs" / "accuracy", help="scratch folder")
@@ -264,6 +299,8 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="first 150 frames of each scene (smoke run)")
     ap.add_argument("--scenes", default=",".join(SCENES), help="comma-separated scene names (default: all)")
     ap.add_argument("--pets", action="store_true", help="run the PETS evaluation even without cached keypoints")
+    ap.add_argument("--no-pets-checks", action="store_true", help="skip the PETS training-frame checks (alignment, "
+                    "tracker parameters; ~5 min)")
     ap.add_argument("--seeds", default=",".join(map(str, SPREAD_SEEDS)),
                     help="seeds of the per-person spread table (wmean on the thesis scenes; '' = none)")
     args = ap.parse_args()
@@ -313,6 +350,8 @@ def main() -> int:
                               for k, v in spread.items()}
     pets_note, pets_res = pets(work, args.pets)
     results["pets"] = {"note": pets_note, "result": pets_res}
+    checks = pets_checks(work) if pets_res is not None and not args.no_pets_checks else []
+    results["pets_checks"] = checks
     (work / "accuracy.json").write_text(json.dumps(results, indent=2, default=float) + "\n")
     # ------------------------------------------------------------------ report
     cols = [f"{m} {k}" for m in METHODS for k in ("raw", "kalman")]
@@ -376,6 +415,32 @@ def main() -> int:
               "## PETS 2009 S2.L1 (real video)", "", pets_note, ""]
     if pets_res and "table" in pets_res:
         lines += [pets_res["table"], ""]
+        lines += ["Protocol: the body model is fitted on frames 0-399 only; every setting (tracker parameters, the "
+                  "checks below) was chosen on frames 0-399 (`scripts/evaluate_pets.py --tune`), and frames 400-794 "
+                  "were scored once with the chosen (default) configuration above. Partly hidden: the annotated box "
+                  "overlaps the lamp post, the sign, or >= 10 % of a closer person's box.", ""]
+    if checks:
+        lines += ["PETS checks on the training frames 0-399 (`scripts/evaluate_pets.py --tune`, body fitted on the "
+                  "same frames, so optimistic in absolute terms; for comparing settings only). Truth shift N: "
+                  "annotation frame f taken as video frame f + N (fit and scoring).", "",
+                  "| setting | tracked MODA | tracked MODP | tracked err (m) | hidden recall | RTS MODP | "
+                  "per-frame MODP |",
+                  "|---|---|---|---|---|---|---|"]
+        for c in checks:
+            st = c["setting"]
+            name = (f"truth shift {st['truth_shift']:+d}" if "process_noise" not in st else
+                    f"process_noise {st['process_noise']:g} m/s^2, meas_sigma_floor {st['meas_sigma_floor']:g} m"
+                    + (" (default)" if (st["process_noise"], st["meas_sigma_floor"]) == PETS_GRID[0] else ""))
+            rr = c["runs"]
+            k = next((x for x in rr if x.endswith(" tracked") and not x.startswith("box")), None)
+            if k is None:
+                continue
+            m = k[: -len(" tracked")]
+            t, s_, f = rr[k], rr.get(f"{m} tracked + RTS (offline)", {}), rr.get(f"{m} per-frame", {})
+            lines.append(f"| {name} | {t['MODA']:.3f} | {t['MODP']:.3f} | {t.get('mean_error', float('nan')):.3f} | "
+                         f"{t['hidden_recall']:.3f} | {s_.get('MODP', float('nan')):.3f} | "
+                         f"{f.get('MODP', float('nan')):.3f} |")
+        lines.append("")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     tmp = args.out.with_suffix(".tmp")
     tmp.write_text("\n".join(lines) + "\n")
