@@ -58,6 +58,14 @@ class PoseConfig:
     adaptive_coarse: list = p([], "px", "adaptive: also a low-resolution pass [width, height] (e.g. [320, 256]) "
                               "over the ROI on crop frames; people it finds get a full-scale crop in the same "
                               "frame (no delay for people large enough for it); empty = off")
+    adaptive_person_px: float = p(128.0, "px", "adaptive crops: a crop runs at a lower scale than the full pass "
+                                  "when its smallest known person would be taller than this in the network "
+                                  "input; 0 = always the full-pass scale")
+    adaptive_motion_margin: list = p([8.0, 0.1], "px, -", "adaptive crops: [px, fraction of the box height] margin "
+                                     "per side for a person seen in two consecutive looks, around the "
+                                     "constant-velocity prediction; empty = the wide margin for everyone")
+    adaptive_mosaic: bool = p(True, "-", "adaptive crops: all crops of a frame in ONE inference (packed with 32 px "
+                              "of grey between them); false = one inference per crop")
 
 
 @dataclass
