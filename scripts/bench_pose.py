@@ -17,11 +17,22 @@ The ROI: the floor area spanned by the annotated tracking-area people (their der
     python scripts/bench_pose.py --step 1 --sizes 1280x960 --models yolo11n-pose --threads 2
     # track-guided adaptive crops (occpos.pose.adaptive) on CONSECUTIVE frames 0-199, against the full ROI pass:
     python scripts/bench_pose.py --step 1 --limit 200 --sizes 1280x960 --roi on --adaptive 5,10
+    # the recommended adaptive configuration (config pose.adaptive_*) against the plain runner, whole video:
+    python scripts/bench_pose.py --step 1 --sizes 1280x960 --roi on --models yolo11n-pose --adaptive 5 \
+        --runner plain --runner config
 
 Adaptive rows (``adapt N``: full ROI pass every N frames, crops around known people in between) report the
 wall-clock time of the runner's call (preprocess + inference + postprocess + merging) in ``pre`` (everything but
 inference) and ``infer``, the share of full-pass frames, and the first-detection delay of each annotated person
-(frames after the first frame in which the full pass of the same model finds them; mean and max).
+(frames after the first frame in which the full pass of the same model finds them; mean and max), and the
+keypoint difference to the full ROI pass on the same frame (``kp med/p90``: median / 90th percentile distance in
+original pixels over the keypoints with full-pass confidence >= 0.5 of people matched at IoU >= 0.5, on the crop
+frames: a full frame is the full pass itself). ``net kpx``: network input pixels per frame (padding and mosaic
+gaps included), the deterministic cost proxy.
+
+``--runner`` chooses the adaptive runner settings, one row each per N: ``plain`` (the runner's constructor
+defaults), ``config`` (the ``pose.adaptive_*`` defaults of occpos.config) or ``KEY=VALUE;...`` runner keywords
+(e.g. ``person_px=112;motion_margin=8:0.1;mosaic=1``).
 
 All configurations run on each frame in turn, so that a varying machine load affects them alike.
 
@@ -112,6 +123,44 @@ def read_frames(video: Path, step: int, limit: int | None) -> tuple[dict[int, np
     return frames, t_dec / max(i, 1)
 
 
+def keypoint_distances(ref: list, people: list, min_conf: float = 0.5) -> np.ndarray:
+    """Keypoint distances (pixels) of people matched one-to-one (IoU >= 0.5) to the reference people, over the
+    reference keypoints with confidence >= min_conf: (n,) for all matched people together."""
+    if not ref or not people:
+        return np.zeros(0)
+    from scipy.optimize import linear_sum_assignment
+
+    rb, pb = (np.array([p.bbox for p in x]).reshape(-1, 4) for x in (ref, people))
+    iou = box_iou(rb, pb)
+    r, c = linear_sum_assignment(-iou)
+    ok = iou[r, c] >= 0.5
+    rk = np.array([ref[k].keypoints for k in r[ok]]).reshape(-1, 17, 3)
+    pk = np.array([people[k].keypoints for k in c[ok]]).reshape(-1, 17, 3)
+    vis = rk[:, :, 2] >= min_conf
+    return np.linalg.norm(rk[:, :, :2] - pk[:, :, :2], axis=2)[vis]
+
+
+def make_runner(spec: str, model, n_full: int, roi, coarse):
+    """An AdaptivePoseRunner: spec 'plain' (constructor defaults), 'config' (pose.adaptive_* defaults of
+    occpos.config, via from_config) or 'KEY=VALUE;...' runner keywords (see --runner)."""
+    from occpos.pose.adaptive import AdaptivePoseRunner
+
+    if spec == "config":
+        from occpos.config import PoseConfig
+
+        cfg = PoseConfig()
+        cfg.adaptive, cfg.adaptive_coarse = n_full, []
+        runner = AdaptivePoseRunner.from_config(model, cfg, roi)
+        runner.coarse = coarse
+        return runner
+    out: dict = {}
+    for item in filter(None, "" if spec == "plain" else spec.split(";")):
+        k, v = item.split("=", 1)
+        out[k.strip()] = (tuple(float(x) for x in v.split(":")) if ":" in v else
+                          bool(int(v)) if k.strip() == "mosaic" else float(v))
+    return AdaptivePoseRunner(model, full_every=n_full, roi=roi, coarse=coarse, **out)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description="pose speed + recall on PETS")
     ap.add_argument("--sizes", default="640x480,960x736,1280x960", help="comma-separated WxH input sizes (px)")
@@ -127,11 +176,12 @@ def main() -> None:
                     "every N frames, crops in between) for each model at the largest size; use --step 1")
     ap.add_argument("--coarse", default="", help="WxH: also adaptive rows with a coarse low-resolution pass of this "
                     "input size on crop frames (pose.adaptive_coarse)")
+    ap.add_argument("--runner", action="append", default=None,
+                    help="adaptive runner settings, repeatable: 'plain', 'config' or 'KEY=VALUE;...' (default plain)")
     ap.add_argument("--json", type=Path, default=None, help="also write the rows as JSON here")
     args = ap.parse_args()
 
     from occpos.camera.model import Camera
-    from occpos.pose.adaptive import AdaptivePoseRunner
     from occpos.pose.letterbox import plan_letterbox
     from occpos.pose.model import PoseModel, parse_imgsz
     from occpos.pose.roi import auto_roi
@@ -151,7 +201,8 @@ def main() -> None:
           f"of the frame, from floor area {tuple(round(float(v), 2) for v in area)} m; {os.cpu_count()} CPUs, "
           f"{args.threads} onnxruntime threads; load average {load0[0]:.2f}", flush=True)
     hdr = (f"{'model':>18} {'input':>9} {'roi':>8} {'net in':>9} {'decode':>7} {'pre':>6} {'infer':>7} {'post':>6} "
-           f"{'total':>7} {'fps':>6} {'recall':>7} {'prec':>6} {'det/fr':>6} {'full%':>5} {'delay':>9}")
+           f"{'total':>7} {'fps':>6} {'recall':>7} {'prec':>6} {'det/fr':>6} {'full%':>5} {'delay':>9} "
+           f"{'net kpx':>7} {'kp med/p90':>10}")
     # Every configuration runs on each frame in turn (interleaved), so all see the same machine load.
     configs = []
     largest = parse_imgsz(args.sizes.split(",")[-1])
@@ -168,11 +219,13 @@ def main() -> None:
                 coarse = (PoseModel(name, imgsz=parse_imgsz(args.coarse), conf=args.conf,
                                     intra_op_threads=args.threads) if args.coarse else None)
                 for n_full in adaptive:  # a runner per N (it keeps state); same model object
-                    for crs in (None, coarse) if coarse else (None,):
-                        configs.append({"name": name, "model": model, "size": size, "roi": roi, "t": np.zeros(3),
-                                        "hit": 0, "dets": 0, "true": 0, "first": {}, "full": 0, "adaptive": n_full,
-                                        "coarse": args.coarse if crs else None,
-                                        "runner": AdaptivePoseRunner(model, full_every=n_full, roi=roi, coarse=crs)})
+                    for spec in args.runner or ["plain"]:
+                        for crs in (None, coarse) if coarse else (None,):
+                            configs.append({"name": name, "model": model, "size": size, "roi": roi,
+                                            "t": np.zeros(3), "hit": 0, "dets": 0, "true": 0, "first": {},
+                                            "full": 0, "adaptive": n_full, "spec": spec,
+                                            "coarse": args.coarse if crs else None,
+                                            "runner": make_runner(spec, model, n_full, roi, crs)})
     first = next(iter(frames.values()))
     h, w = first.shape[:2]
     for c in configs:
@@ -185,17 +238,28 @@ def main() -> None:
         lb = (plan_letterbox((r[2] - r[0], r[3] - r[1]), m.imgsz, m.stride, scale=m.full_frame_scale((w, h)))
               if r else plan_letterbox((w, h), m.imgsz, m.stride, auto=m.rect))
         c["net_in"] = lb.input_size
+    full_ref = next((c for c in configs if "runner" not in c and c["roi"]), None)  # keypoint reference
+    for c in configs:
+        c["net"], c["kp"] = 0, []
     for n, (i, img) in enumerate(frames.items()):
+        ref_people = None
         for c in configs:
             if "runner" in c:
                 people = c["runner"](img)
                 st = c["runner"].last_stats
                 c["t"] += (st.seconds - st.inference_s, st.inference_s, 0.0)
                 c["full"] += st.kind == "full"
+                c["net"] += st.net_pixels
             else:
                 people = c["model"](img, c["roi"])
                 lt = c["model"].last_timing
                 c["t"] += (lt["preprocess"], lt["inference"], lt["postprocess"])
+                c["net"] += int(np.prod(c["model"].last_input_size))
+                if c is full_ref:
+                    ref_people = people
+            if ref_people is not None and "runner" in c and c["model"] is full_ref["model"] and \
+                    c["runner"].last_stats.kind == "crops":
+                c["kp"].append(keypoint_distances(ref_people, people))
             boxes = np.array([p.bbox for p in people]).reshape(-1, 4)
             rows_hit = matched_rows(gt.get(i, np.zeros((0, 4))), boxes)
             c["hit"] += len(rows_hit)
@@ -228,11 +292,17 @@ def main() -> None:
         roi_txt = ("yes" if c["roi"] else "no") + (f" ad{c['adaptive']}" if "runner" in c else "") + \
             ("+c" if c.get("coarse") else "")
         delay = f"{np.mean(delays):.1f}/{np.max(delays)}" if delays else "-"
+        kp = np.concatenate(c["kp"]) if c["kp"] else np.zeros(0)
+        row["net_kpx_per_frame"] = c["net"] / len(frames) / 1000
+        row["runner"] = c.get("spec")
+        row["keypoint_diff_px"] = {"median": float(np.median(kp)), "p90": float(np.percentile(kp, 90)),
+                                   "keypoints": int(len(kp))} if len(kp) else None
+        kp_txt = f"{np.median(kp):.2f}/{np.percentile(kp, 90):.2f}" if len(kp) else "-"
         print(f"{row['model']:>18} {row['input']:>9} {roi_txt:>8} {row['net_input']:>9} "
               f"{row['decode_ms']:7.1f} {ms[0]:6.1f} {ms[1]:7.1f} {ms[2]:6.1f} {total:7.1f} {row['fps']:6.1f} "
               f"{100 * row['recall']:6.1f}% {100 * row['precision']:5.1f}% {row['detections_per_frame']:6.2f} "
-              f"{100 * row['full_fraction']:5.0f} {delay:>9}",
-              flush=True)
+              f"{100 * row['full_fraction']:5.0f} {delay:>9} {row['net_kpx_per_frame']:7.0f} {kp_txt:>10}"
+              + (f"  [{c['spec']}]" if "runner" in c else ""), flush=True)
     load1 = os.getloadavg()
     print(f"(ms per frame; load average at the end {load1[0]:.2f}; other jobs share these CPUs; 'adN' = adaptive, "
           "full ROI pass every N frames, '+c' with the coarse pass; delay = first-detection delay in frames vs "

@@ -203,6 +203,48 @@ def test_coarse_pass_finds_a_large_new_person_in_the_frame_it_appears(pets):
     assert found_at_3 == {False: False, True: True}  # without the coarse pass: only at the next full pass
 
 
+def test_detect_tiles_finds_what_the_single_crops_find(pets):
+    model, frames = pets
+    img = frames[0]
+    people = [p for p in model(img, ROI) if p.score > 0.5]
+    assert len(people) >= 3
+    rects = [tuple(r) for r in expand_boxes(np.array([p.bbox for p in people]), 16, 0.2, 64, ROI)]
+    rects = [r for k, r in enumerate(rects) if not any(  # keep disjoint crops only (as after merge_rects)
+        max(r[0], q[0]) < min(r[2], q[2]) and max(r[1], q[1]) < min(r[3], q[3]) for q in rects[:k])]
+    scale = model.full_frame_scale((img.shape[1], img.shape[0]))
+    groups = model.detect_tiles(img, rects, [scale] * len(rects))
+    W, H = model.last_input_size
+    assert len(groups) == len(rects) and W * H < 1280 * 704
+    d = []
+    for rect, got in zip(rects, groups, strict=True):
+        ref = [p for p in model(img, rect) if p.score > 0.5]
+        assert len(ref) >= 1
+        for p in got:  # mapped back into its own region
+            assert rect[0] <= p.bbox[0] and p.bbox[2] <= rect[2] and rect[1] <= p.bbox[1] and p.bbox[3] <= rect[3]
+        iou = box_iou(np.array([p.bbox for p in ref]), np.array([p.bbox for p in got]).reshape(-1, 4))
+        assert iou.shape[1] and np.all(iou.max(axis=1) > 0.85), iou
+        for i, j in enumerate(iou.argmax(axis=1)):
+            ok = ref[i].keypoints[:, 2] > 0.5
+            d += list(np.hypot(*(ref[i].keypoints[ok, :2] - got[j].keypoints[ok, :2]).T))
+    # same scale, same pixels, other neighbours in the receptive field (grey gap): sub-pixel agreement
+    assert np.median(d) < 1.0, np.median(d)
+
+
+def test_fast_runner_keeps_the_people_of_the_full_pass(pets):
+    model, frames = pets
+    runner = AdaptivePoseRunner(model, full_every=5, roi=ROI, person_px=128, motion_margin=(8, 0.1), mosaic=True)
+    for k, img in enumerate(frames):
+        ref = [p for p in model(img, ROI) if p.score > 0.5]
+        got = runner(img)
+        st = runner.last_stats
+        assert st.kind == ("full" if k % 5 == 0 else "crops")
+        iou = box_iou(np.array([p.bbox for p in ref]), np.array([p.bbox for p in got]).reshape(-1, 4))
+        assert iou.shape[1] and np.all(iou.max(axis=1) > 0.8), (k, iou.max(axis=1))
+        if st.kind == "crops":
+            # one mosaic (+ one for the re-looks at cut people), well under a third of the full pass's pixels
+            assert st.calls == 1 + (st.retries > 0) and st.net_pixels < 0.33 * 1280 * 704, st
+
+
 def test_cli_pose_adaptive(tmp_path, capsys):
     from occpos.cli import main
     from occpos.pose.keypoints import read_keypoints

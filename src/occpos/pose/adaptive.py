@@ -4,8 +4,37 @@ The pose model's cost grows with the number of input pixels (measured here, yolo
 1280x704 ~105 ms, 192x256 ~6 ms, i.e. ~0.12 ms per 1000 input pixels, ~1 ms fixed per call). Between two full
 passes over the region of interest, :class:`AdaptivePoseRunner` only looks at crops around the people found in the
 previous frame(s), each box widened by a motion margin, processed at the SAME scale as the full-frame pass
-(:meth:`PoseModel.full_frame_scale`: the same pixels per person, hence the same small-person accuracy), and merges
-the crops' detections in original pixels with NMS.
+(:meth:`PoseModel.full_frame_scale`: the same pixels per person, hence the same small-person accuracy; lower only
+for tall people with ``person_px``), and merges the crops' detections in original pixels with NMS.
+
+Three optional ways to make the crop frames cheaper (all on in the ``pose.adaptive_*`` config defaults; the
+constructor's defaults are the plain runner), measured on the whole PETS video (numbers below):
+
+- ``motion_margin``: a person found in two consecutive looks has a velocity (box-centre displacement per frame);
+  its crop is centred on the constant-velocity prediction with a tight margin (8 px + 0.1 x box height per side
+  instead of 16 px + 0.2 x), people without one keep the wide margin;
+- ``person_px``: a crop runs at a lower scale when its smallest person would be taller than ``person_px`` in the
+  network input (large, near people do not need the 1280-px scale; cost ~ scale^2), never above the full-pass
+  scale, so small (far) people keep the full-pass pixels;
+- ``mosaic``: all crops of a frame are packed into ONE network input (:meth:`PoseModel.detect_tiles`,
+  :func:`~occpos.pose.letterbox.plan_mosaic`; 32 px of grey between tiles): one inference instead of ~3-4, more
+  input pixels (the gaps) but no per-call overhead.
+
+PETS S2.L1, 795 frames, N = 5, 1280x960 scale, auto ROI; crop frames only (full passes replayed from a full-pass
+run, so the columns compare the crops), shared machine at load ~4.8; recall of the whole run (full pass every
+frame: 91.9 %); kp = keypoint distance to the full pass on the same frame (px, keypoints with full-pass
+confidence >= 0.5 of matched people), median / 90th percentile:
+
+    crops                                       net kpx/frame  calls  recall   kp
+    plain (16 px + 0.2 h, full scale, 1 each)             252   3.06  94.3 %   0.87 / 2.43
+    + motion_margin (8 px + 0.1 h)                         160   3.81  94.0 %   0.89 / 2.48
+    + person_px 128                                        142   3.82  94.0 %   0.94 / 2.71
+    + person_px 112                                        125   3.82  93.8 %   0.99 / 2.92
+    + person_px 112, mosaic (32 px gaps)                   151   1.06  93.8 %   0.99 / 2.89
+
+Whole pipeline (scripts/bench_pose.py, every frame, decode included, load 2.6-4.3, interleaved): full pass 258.6
+ms/frame, plain N = 5 117.7, config defaults (motion, person_px 128, mosaic) 95.1, the same without mosaic 97.3:
+the mosaic's extra gap pixels (+20 %) cost about what the saved calls gain.
 
 Detection latency of a NEW person (machine safety: state it plainly): a person who enters the view outside every
 crop is found at the next full pass, at most ``full_every - 1`` frames later, i.e. ``(full_every - 1) / fps``
@@ -40,6 +69,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from occpos.errors import InputError
 from occpos.pose.boxes import box_iou
@@ -59,6 +89,7 @@ DEFAULT_MARGIN_FRAC = 0.2   # of the box height, per side: motion between frames
 DEFAULT_MIN_CROP_PX = 64    # px: smallest crop side in original pixels (tiny crops lack context)
 DEFAULT_HOLD_FRAMES = 2     # frames a person missed by the crops keeps its crop (short occlusions)
 DEFAULT_MAX_CROP_FRACTION = 0.6  # crops covering more of the ROI than this: run the full pass instead
+DEFAULT_MOSAIC_GAP_PX = 32  # px of grey between mosaic tiles: one P5 stride (the detector's coarsest cell)
 EDGE_PX = 2.0               # px: a box this close to an inner crop side is cut by the crop
 
 
@@ -74,7 +105,9 @@ class AdaptiveStats:
         crops: (x0, y0, x1, y1) original-pixel regions run (the ROI for a full pass), retries included.
         coarse_new: people found by the coarse pass away from the known people (crops added for them).
         retries: crops re-run around cut detections.
-        input_pixels: network input pixels processed in total, before stride padding (the cost driver).
+        input_pixels: network input pixels of the regions run, before stride padding and mosaic gaps.
+        net_pixels: network input pixels actually run (padding and gaps included): the cost driver.
+        calls: inferences run (a mosaic of several crops is one).
         people: people returned.
         seconds: wall-clock time of the call (preprocess + inference + postprocess + merging).
         inference_s: onnxruntime time within it.
@@ -87,6 +120,8 @@ class AdaptiveStats:
     retries: int = 0
     coarse_new: int = 0
     input_pixels: int = 0
+    net_pixels: int = 0
+    calls: int = 0
     people: int = 0
     seconds: float = 0.0
     inference_s: float = 0.0
@@ -135,6 +170,13 @@ def merge_rects(rects: np.ndarray) -> list[Rect]:
     return rs
 
 
+def input_pixels(rects: Any, scales: Any) -> int:
+    """(R, 4) regions (pixels) and (R,) scales -> network input pixels of the resized regions, before padding."""
+    r = np.asarray(rects, dtype=np.float64).reshape(-1, 4)
+    s = np.broadcast_to(np.asarray(scales, dtype=np.float64), (len(r),))
+    return int((np.round((r[:, 2] - r[:, 0]) * s) * np.round((r[:, 3] - r[:, 1]) * s)).sum())
+
+
 def boxes_of(people: list[Person]) -> np.ndarray:
     """People -> (M, 4) xyxy boxes in pixels."""
     return np.array([p.bbox for p in people], dtype=np.float64).reshape(-1, 4)
@@ -161,19 +203,28 @@ class AdaptivePoseRunner:
             ``1 + age`` for a person not seen for ``age`` frames.
         min_crop_px: smallest crop side in original pixels.
         hold_frames: frames a person missed by the crops keeps its crop.
-        max_crop_fraction: crops covering more than this fraction of the ROI -> full pass instead.
+        max_crop_fraction: crops costing more than this fraction of the full pass's input pixels -> full pass.
         coarse: None, or a second PoseModel of the same network at a low ``imgsz`` run over the ROI on crop frames
             (new people it finds get a full-scale crop at once); see :meth:`from_config`.
+        person_px: > 0: a crop is processed at a lower scale than the full pass when its smallest known person
+            would be taller than this in the network input (input pixels); 0 = always the full-frame scale.
+        motion_margin: None, or (px, fraction of the box height) per side for a person with a motion estimate
+            (found in two consecutive looks): its crop is centred on the constant-velocity prediction and uses
+            this margin instead of ``margin_px``/``margin_frac`` (people without one keep the wide margin).
+        mosaic: run all crops of a frame as ONE inference (:meth:`PoseModel.detect_tiles`), ``mosaic_gap``
+            pixels of grey between them.
 
     Attributes:
         last_stats: :class:`AdaptiveStats` of the last call.
-        totals: counts over all calls: frames, full, crops, retries, input_pixels, seconds.
+        totals: counts over all calls: frames, full, crops, retries, input_pixels, net_pixels, calls, seconds.
     """
 
     def __init__(self, model: Any, full_every: int = 5, roi: Rect | None = None,
                  margin_px: float = DEFAULT_MARGIN_PX, margin_frac: float = DEFAULT_MARGIN_FRAC,
                  min_crop_px: int = DEFAULT_MIN_CROP_PX, hold_frames: int = DEFAULT_HOLD_FRAMES,
-                 max_crop_fraction: float = DEFAULT_MAX_CROP_FRACTION, coarse: Any | None = None) -> None:
+                 max_crop_fraction: float = DEFAULT_MAX_CROP_FRACTION, coarse: Any | None = None,
+                 person_px: float = 0.0, motion_margin: tuple[float, float] | None = None,
+                 mosaic: bool = False, mosaic_gap: int = DEFAULT_MOSAIC_GAP_PX) -> None:
         if int(full_every) < 1:
             raise InputError(f"adaptive pose: full_every must be >= 1 frame, got {full_every}")
         if not getattr(model, "dynamic", True):
@@ -182,6 +233,8 @@ class AdaptivePoseRunner:
         if margin_px < 0 or margin_frac < 0 or min_crop_px < 1 or hold_frames < 0 or not 0 < max_crop_fraction:
             raise InputError("adaptive pose: margins, hold_frames must be >= 0, min_crop_px >= 1, "
                              "max_crop_fraction > 0")
+        if person_px < 0 or mosaic_gap < 0 or (motion_margin is not None and min(motion_margin) < 0):
+            raise InputError("adaptive pose: person_px, motion margins and mosaic_gap must be >= 0")
         self.model = model
         self.full_every = int(full_every)
         self.roi = tuple(int(v) for v in roi) if roi is not None else None
@@ -189,19 +242,25 @@ class AdaptivePoseRunner:
         self.min_crop_px, self.hold_frames = int(min_crop_px), int(hold_frames)
         self.max_crop_fraction = float(max_crop_fraction)
         self.coarse = coarse
-        self._memory = np.zeros((0, 4))      # (M, 4) boxes of known people, original pixels
+        self.person_px = float(person_px)
+        self.motion_margin = None if motion_margin is None else (float(motion_margin[0]), float(motion_margin[1]))
+        self.mosaic, self.mosaic_gap = bool(mosaic), int(mosaic_gap)
+        self._memory = np.zeros((0, 4))      # (M, 4) boxes of known people when last seen, original pixels
         self._age = np.zeros(0, dtype=int)   # (M,) frames since each was last detected
+        self._vel = np.zeros((0, 2))         # (M, 2) px/frame box-centre velocity, NaN = no motion estimate
         self._since_full: int | None = None  # calls since the last full pass (None: none yet)
         self._force: str = ""
         self._calls = 0
         self._last_frame: int | None = None  # frame index of the last frame_keypoints call
         self.last_stats = AdaptiveStats(index=-1, kind="none")
-        self.totals = {"frames": 0, "full": 0, "crops": 0, "retries": 0, "input_pixels": 0, "seconds": 0.0}
+        self.totals = {"frames": 0, "full": 0, "crops": 0, "retries": 0, "input_pixels": 0, "net_pixels": 0,
+                       "calls": 0, "seconds": 0.0}
 
     @classmethod
     def from_config(cls, model: Any, cfg: Any, roi: Rect | None = None) -> AdaptivePoseRunner:
         """From the ``pose`` section (``adaptive`` = N >= 1, ``adaptive_margin``, ``adaptive_margin_frac``,
-        ``adaptive_hold``, ``adaptive_coarse`` = [W, H] of the coarse pass or empty)."""
+        ``adaptive_hold``, ``adaptive_coarse`` = [W, H] of the coarse pass or empty, ``adaptive_person_px``,
+        ``adaptive_motion_margin`` = [px, fraction] or empty, ``adaptive_mosaic``)."""
         coarse = None
         if getattr(cfg, "adaptive_coarse", None):
             from occpos.pose.model import PoseModel, parse_imgsz
@@ -210,8 +269,14 @@ class AdaptivePoseRunner:
                                conf=model.conf, iou=model.iou, keypoint_conf=model.keypoint_conf,
                                intra_op_threads=model.threads[0], inter_op_threads=model.threads[1],
                                max_det=model.max_det)
+        mm = list(getattr(cfg, "adaptive_motion_margin", None) or [])
+        if mm and len(mm) != 2:
+            raise InputError(f"pose.adaptive_motion_margin: expected [px, fraction] or empty, got {mm}")
         return cls(model, full_every=int(cfg.adaptive), roi=roi, margin_px=cfg.adaptive_margin,
-                   margin_frac=cfg.adaptive_margin_frac, hold_frames=cfg.adaptive_hold, coarse=coarse)
+                   margin_frac=cfg.adaptive_margin_frac, hold_frames=cfg.adaptive_hold, coarse=coarse,
+                   person_px=float(getattr(cfg, "adaptive_person_px", 0.0) or 0.0),
+                   motion_margin=(float(mm[0]), float(mm[1])) if mm else None,
+                   mosaic=bool(getattr(cfg, "adaptive_mosaic", False)))
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -225,7 +290,8 @@ class AdaptivePoseRunner:
 
     def reset(self) -> None:
         """Forget the known people (new source, seek): the next call runs the full pass."""
-        self._memory, self._age, self._since_full, self._force = np.zeros((0, 4)), np.zeros(0, dtype=int), None, ""
+        self._memory, self._age, self._vel = np.zeros((0, 4)), np.zeros(0, dtype=int), np.zeros((0, 2))
+        self._since_full, self._force = None, ""
 
     def _region(self, size: tuple[int, int], roi: Rect | None) -> Rect:
         w, h = size
@@ -237,16 +303,62 @@ class AdaptivePoseRunner:
             raise InputError(f"adaptive pose roi {tuple(r)}: does not overlap the {w}x{h} image")
         return x0, y0, x1, y1
 
-    def _run(self, image: np.ndarray, rect: Rect, st: AdaptiveStats, model: Any = None) -> list[Person]:
-        model = model or self.model
-        people = model(image, rect)  # PoseModel: a crop runs at the full-frame scale of that model
-        lt = model.last_timing
-        st.inference_s += lt.get("inference", 0.0)
+    def _account(self, st: AdaptiveStats, model: Any, rects: list[Rect], scales: list[float]) -> None:
+        """Add one inference over ``rects`` (at ``scales``) to the stats."""
+        st.inference_s += model.last_timing.get("inference", 0.0)
+        st.calls += 1
+        px = input_pixels(rects, scales)
+        st.input_pixels += px
+        size = getattr(model, "last_input_size", None)
+        st.net_pixels += int(size[0]) * int(size[1]) if size else px
         if model is self.model:
-            st.crops.append(rect)
-        s = model.full_frame_scale((image.shape[1], image.shape[0]))
-        st.input_pixels += int(round((rect[2] - rect[0]) * s)) * int(round((rect[3] - rect[1]) * s))
+            st.crops += list(rects)
+
+    def _run(self, image: np.ndarray, rect: Rect, st: AdaptiveStats, model: Any = None,
+             scale: float | None = None) -> list[Person]:
+        """One region at ``scale`` (None: the model's full-frame scale)."""
+        model = model or self.model
+        people = model(image, rect) if scale is None else model(image, rect, scale=scale)
+        full = model.full_frame_scale((image.shape[1], image.shape[0]))
+        self._account(st, model, [rect], [full if scale is None else scale])
         return people
+
+    def _detect(self, image: np.ndarray, rects: list[Rect], scales: np.ndarray,
+                st: AdaptiveStats) -> list[list[Person]]:
+        """Crops at their scales -> people per crop: one mosaic inference, or one inference per crop."""
+        if self.mosaic and len(rects) > 1 and hasattr(self.model, "detect_tiles"):
+            groups = self.model.detect_tiles(image, rects, scales, gap=self.mosaic_gap)
+            self._account(st, self.model, rects, list(scales))
+            return groups
+        full = self.model.full_frame_scale((image.shape[1], image.shape[0]))
+        return [self._run(image, r, st, scale=None if s >= full else float(s))
+                for r, s in zip(rects, scales, strict=True)]
+
+    def _scales(self, crops: list[Rect], rects: np.ndarray, heights: np.ndarray, full: float) -> np.ndarray:
+        """(R,) scale per merged crop: the full-frame scale, lowered so that the smallest person whose own crop
+        (``rects`` (M, 4), person heights (M,) pixels) lies in it is ``person_px`` tall (never raised)."""
+        if self.person_px <= 0 or not crops:
+            return np.full(len(crops), full)
+        c = np.array(crops, dtype=np.float64)
+        inside = np.all((rects[None, :, :2] >= c[:, None, :2]) & (rects[None, :, 2:] <= c[:, None, 2:]), axis=2)
+        hmin = np.where(inside, np.maximum(heights, 1.0)[None, :], np.inf).min(axis=1)
+        return np.minimum(full, self.person_px / hmin)
+
+    def _plan(self, known: np.ndarray, age: np.ndarray, vel: np.ndarray, region: Rect,
+              full: float) -> tuple[list[Rect], np.ndarray]:
+        """Known people's boxes (M, 4), ages (M,), velocities (M, 2) -> merged crops and their (R,) scales."""
+        a = (1 + age).astype(np.float64)
+        mpx, mfrac = self.margin_px * a, self.margin_frac * a
+        boxes = known
+        if self.motion_margin is not None:
+            moving = ~np.isnan(vel[:, 0])
+            shift = np.where(moving[:, None], vel * a[:, None], 0.0)
+            boxes = known + np.c_[shift, shift]
+            mpx = np.where(moving, self.motion_margin[0] * a, mpx)
+            mfrac = np.where(moving, self.motion_margin[1] * a, mfrac)
+        rects = expand_boxes(boxes, mpx, mfrac, self.min_crop_px, region)
+        crops = merge_rects(rects)
+        return crops, self._scales(crops, rects, known[:, 3] - known[:, 1], full)
 
     # --------------------------------------------------------------------- call
     def __call__(self, image_bgr: np.ndarray, roi: Rect | None = None) -> list[Person]:
@@ -260,6 +372,7 @@ class AdaptivePoseRunner:
         if roi is not None:
             self.roi = tuple(int(v) for v in roi)
         region = self._region((w, h), roi)
+        full = self.model.full_frame_scale((w, h))
         st = AdaptiveStats(index=self._calls, kind="crops")
         reason = self._force
         if self._since_full is None:
@@ -267,26 +380,25 @@ class AdaptivePoseRunner:
         elif not reason and self._since_full + 1 >= self.full_every:
             reason = "periodic"
         crops: list[Rect] = []
-        known, age = self._memory, self._age
+        scales = np.zeros(0)
+        known, age, vel = self._memory, self._age, self._vel
         if not reason and self.coarse is not None:
             new = boxes_of(self._run(image_bgr, region, st, self.coarse))
             if len(new) and len(known):
                 new = new[~(box_iou(new, known).max(axis=1) > 0.1)]  # 0.1: as _remember (same person moved)
             st.coarse_new = len(new)
             known, age = np.concatenate([known, new]), np.concatenate([age, np.zeros(len(new), dtype=int)])
+            vel = np.concatenate([vel, np.full((len(new), 2), np.nan)])
         if not reason and len(known):
-            rects = expand_boxes(known, self.margin_px * (1 + age), self.margin_frac * (1 + age),
-                                 self.min_crop_px, region)
-            crops = merge_rects(rects)
-            area = sum((c[2] - c[0]) * (c[3] - c[1]) for c in crops)
-            if area > self.max_crop_fraction * (region[2] - region[0]) * (region[3] - region[1]):
+            crops, scales = self._plan(known, age, vel, region, full)
+            if input_pixels(crops, scales) > self.max_crop_fraction * input_pixels([region], [full]):
                 reason = "crowded"
         if reason:
             st.kind, st.reason = "full", reason
             people = self._run(image_bgr, region, st)
             self._since_full = 0
         else:
-            people = self._crops(image_bgr, crops, region, st)
+            people = self._crops(image_bgr, crops, scales, region, st)
             self._since_full = (self._since_full or 0) + 1
         self._force = "" if reason else self._force
         self._remember(people)
@@ -297,50 +409,63 @@ class AdaptivePoseRunner:
         tot = self.totals
         tot["frames"] += 1
         tot["full" if st.kind == "full" else "crops"] += 1
-        tot["retries"] += st.retries
-        tot["input_pixels"] += st.input_pixels
-        tot["seconds"] += st.seconds
+        for k in ("retries", "input_pixels", "net_pixels", "calls", "seconds"):
+            tot[k] += getattr(st, k)
         return people
 
-    def _crops(self, image: np.ndarray, crops: list[Rect], region: Rect, st: AdaptiveStats) -> list[Person]:
+    def _crops(self, image: np.ndarray, crops: list[Rect], scales: np.ndarray, region: Rect,
+               st: AdaptiveStats) -> list[Person]:
         """Run the crops, look again around cut detections, merge everything with NMS in original pixels."""
         found: list[Person] = []
         cut: list[np.ndarray] = []
-        for rect in crops:
-            ps = self._run(image, rect, st)
+        for rect, ps in zip(crops, self._detect(image, crops, scales, st) if crops else [], strict=True):
             if not ps:
                 continue
-            boxes = np.array([p.bbox for p in ps])
+            boxes = boxes_of(ps)
             bad = _cut_mask(boxes, rect, region)
             found += [p for p, b in zip(ps, bad, strict=True) if not b]
             cut += [boxes[k] for k in np.flatnonzero(bad)]
         if cut:
-            retry = expand_boxes(np.array(cut), 2 * self.margin_px, 2 * self.margin_frac, self.min_crop_px, region)
-            for rect in merge_rects(retry):
-                st.retries += 1
-                ps = self._run(image, rect, st)
+            cut_boxes = np.array(cut)
+            retry = expand_boxes(cut_boxes, 2 * self.margin_px, 2 * self.margin_frac, self.min_crop_px, region)
+            rects = merge_rects(retry)
+            rscales = self._scales(rects, retry, cut_boxes[:, 3] - cut_boxes[:, 1],
+                                   self.model.full_frame_scale((image.shape[1], image.shape[0])))
+            st.retries += len(rects)
+            for rect, ps in zip(rects, self._detect(image, rects, rscales, st), strict=True):
                 if not ps:
                     continue
-                bad = _cut_mask(np.array([p.bbox for p in ps]), rect, region)
+                bad = _cut_mask(boxes_of(ps), rect, region)
                 found += [p for p, b in zip(ps, bad, strict=True) if not b]
                 if bad.any():
                     self.request_full("cut")
         if len(found) > 1:
-            boxes = np.array([p.bbox for p in found])
+            boxes = boxes_of(found)
             keep = nms_boxes(boxes, np.array([p.score for p in found]), self.model.iou)
             found = [found[k] for k in keep]
         return found
 
     def _remember(self, people: list[Person]) -> None:
-        """Known people := this frame's detections (age 0) + earlier ones not re-found, aged, up to hold_frames."""
+        """Known people := this frame's detections (age 0) + earlier ones not re-found, aged, up to hold_frames.
+
+        A detection matched one-to-one (IoU > 0.1, Hungarian) to a known person gets the velocity
+        (box-centre displacement / frames since that person was last seen); others have none (NaN).
+        """
         new = boxes_of(people)
-        old, age = self._memory, self._age + 1
+        old, age, vel = self._memory, self._age + 1, self._vel
+        new_vel = np.full((len(new), 2), np.nan)
         if len(old) and len(new):
-            seen = box_iou(old, new).max(axis=1) > 0.1  # 0.1: overlap with a new box = the same person moved
-            old, age = old[~seen], age[~seen]
+            iou = box_iou(old, new)
+            r, c = linear_sum_assignment(-iou)
+            ok = iou[r, c] > 0.1  # 0.1: overlap with a new box = the same person moved
+            r, c = r[ok], c[ok]
+            new_vel[c] = ((new[c, :2] + new[c, 2:]) - (old[r, :2] + old[r, 2:])) / (2 * age[r, None])
+            seen = iou.max(axis=1) > 0.1
+            old, age, vel = old[~seen], age[~seen], vel[~seen]
         keep = age <= self.hold_frames
         self._memory = np.concatenate([new, old[keep]])
         self._age = np.concatenate([np.zeros(len(new), dtype=int), age[keep]])
+        self._vel = np.concatenate([new_vel, vel[keep]])
 
     # ----------------------------------------------------- PoseModel drop-ins
     def frame_keypoints(self, image_bgr: np.ndarray, frame: int = 0, time_s: float = 0.0,
@@ -378,6 +503,9 @@ class AdaptivePoseRunner:
                          "margin_px": self.margin_px, "margin_frac": self.margin_frac,
                          "min_crop_px": self.min_crop_px, "hold_frames": self.hold_frames,
                          "max_crop_fraction": self.max_crop_fraction,
+                         "person_px": self.person_px,
+                         "motion_margin": list(self.motion_margin) if self.motion_margin else None,
+                         "mosaic": self.mosaic, "mosaic_gap": self.mosaic_gap,
                          "new_person_latency_frames": self.new_person_latency_frames}
         return d
 

@@ -24,7 +24,7 @@ import numpy as np
 from occpos.errors import InputError
 from occpos.pose.decode import MAX_DET, OutputLayout, decode, detect_layout, parse_metadata
 from occpos.pose.keypoints import FrameKeypoints, Person
-from occpos.pose.letterbox import apply_letterbox, plan_letterbox
+from occpos.pose.letterbox import apply_letterbox, apply_mosaic, plan_letterbox, plan_mosaic
 from occpos.pose.manifest import (
     DATA_DIR,
     bundled_models,
@@ -33,6 +33,7 @@ from occpos.pose.manifest import (
     resolve_model_path,
     sha256_file,
 )
+from occpos.pose.roi import clip_roi
 from occpos.pose.schema import NUM_KEYPOINTS
 
 if TYPE_CHECKING:
@@ -82,6 +83,7 @@ class PoseModel:
     Attributes:
         layout: :class:`~occpos.pose.decode.OutputLayout` read from the model.
         last_timing: seconds of the last call: ``preprocess``, ``inference``, ``postprocess``.
+        last_input_size: (W, H) network input of the last call (padding and mosaic gaps included).
     """
 
     def __init__(self, path: str | Path | None = None, imgsz: Any = (1280, 960), conf: float = 0.25,
@@ -144,6 +146,7 @@ class PoseModel:
         self.output_name = outputs[0].name
         self.layout: OutputLayout = detect_layout(outputs[0].shape, self.meta, str(self.path))
         self.last_timing: dict[str, float] = {"preprocess": 0.0, "inference": 0.0, "postprocess": 0.0}
+        self.last_input_size: tuple[int, int] = (0, 0)  # (W, H) network input of the last call
         self._sha256: str | None = None
 
     @classmethod
@@ -160,29 +163,27 @@ class PoseModel:
         """Letterbox scale of a whole (w, h) frame into ``imgsz`` (input pixels per image pixel)."""
         return min(self.imgsz[0] / size[0], self.imgsz[1] / size[1])
 
-    def __call__(self, image_bgr: np.ndarray, roi: tuple[int, int, int, int] | None = None) -> list[Person]:
+    def __call__(self, image_bgr: np.ndarray, roi: tuple[int, int, int, int] | None = None,
+                 scale: float | None = None) -> list[Person]:
         """(H, W, 3) uint8 BGR -> people; keypoints (17, 3) and bbox in ORIGINAL image pixels.
 
         ``roi`` = (x0, y0, x1, y1) pixels (x1, y1 exclusive) restricts detection to that region; it is clipped
-        to the image, and an empty intersection is an InputError.
+        to the image, and an empty intersection is an InputError. ``scale`` (input pixels per image pixel,
+        dynamic-shape models only) overrides the scale of a region (default: the full-frame scale).
         """
         t0 = time.perf_counter()
-        if image_bgr.ndim != 3 or image_bgr.shape[2] != 3 or image_bgr.dtype != np.uint8:
-            raise InputError(f"pose input: expected an (H, W, 3) uint8 BGR image, got {image_bgr.shape} "
-                             f"{image_bgr.dtype}")
+        self._check_image(image_bgr)
         h, w = image_bgr.shape[:2]
         x0, y0, x1, y1 = 0, 0, w, h
         if roi is not None:
-            x0, y0 = max(int(roi[0]), 0), max(int(roi[1]), 0)
-            x1, y1 = min(int(roi[2]), w), min(int(roi[3]), h)
-            if x1 - x0 < 2 or y1 - y0 < 2:
-                raise InputError(f"pose roi {tuple(roi)}: does not overlap the {w}x{h} image")
+            x0, y0, x1, y1 = clip_roi(roi, (w, h), "pose roi")
         crop = image_bgr[y0:y1, x0:x1] if (x0, y0, x1, y1) != (0, 0, w, h) else image_bgr
-        if crop is image_bgr or not self.dynamic:
+        if not self.dynamic or (crop is image_bgr and scale is None):
             lb = plan_letterbox((x1 - x0, y1 - y0), self.imgsz, self.stride,
                                 auto=self.rect and crop is image_bgr)
-        else:  # same pixel scale as the full-frame pass, padded to the stride only
-            lb = plan_letterbox((x1 - x0, y1 - y0), self.imgsz, self.stride, scale=self.full_frame_scale((w, h)))
+        else:  # same pixel scale as the full-frame pass (or the one given), padded to the stride only
+            lb = plan_letterbox((x1 - x0, y1 - y0), self.imgsz, self.stride,
+                                scale=self.full_frame_scale((w, h)) if scale is None else scale)
         blob = apply_letterbox(crop, lb)
         t1 = time.perf_counter()
         out = self.session.run([self.output_name], {self.input_name: blob})[0]
@@ -195,18 +196,68 @@ class PoseModel:
             boxes = lb.to_image(det.boxes.reshape(-1, 2, 2)).reshape(-1, 4)
             kp = det.keypoints.copy()
             kp[:, :, :2] = lb.to_image(kp[:, :, :2])
-            cw, ch = x1 - x0, y1 - y0
-            boxes[:, 0::2] = np.clip(boxes[:, 0::2], 0, cw) + x0
-            boxes[:, 1::2] = np.clip(boxes[:, 1::2], 0, ch) + y0
-            kp[:, :, 0] = np.clip(kp[:, :, 0], 0, cw) + x0
-            kp[:, :, 1] = np.clip(kp[:, :, 1], 0, ch) + y0
-            kp[:, :, 2] = np.where(kp[:, :, 2] < self.keypoint_conf, 0.0, np.clip(kp[:, :, 2], 0.0, 1.0))
-            if kp.shape[1] != NUM_KEYPOINTS:
-                raise InputError(f"{self.path}: model has {kp.shape[1]} keypoints; occpos needs COCO-17")
-            people = [Person(kp[i], float(det.scores[i]), boxes[i]) for i in range(len(det))]
+            boxes[:, :2] += (x0, y0)
+            boxes[:, 2:] += (x0, y0)
+            kp[:, :, :2] += (x0, y0)
+            people = self._people(boxes, kp, det.scores, np.array([[x0, y0, x1, y1]] * len(det), dtype=float))
         t3 = time.perf_counter()
+        self.last_input_size = lb.input_size
         self.last_timing = {"preprocess": t1 - t0, "inference": t2 - t1, "postprocess": t3 - t2}
         return people
+
+    def detect_tiles(self, image_bgr: np.ndarray, rects: Any, scales: Any, gap: int = 32) -> list[list[Person]]:
+        """Several regions of one image in ONE inference: (T, 4) regions, (T,) scales -> T lists of people.
+
+        The regions are resized by their scales and packed into one input (:func:`plan_mosaic`, ``gap`` pixels
+        of grey between them); each detection belongs to the tile containing its box centre (none in a gap:
+        dropped) and is mapped back to image pixels and clipped to its region, as :meth:`__call__` does for one
+        region. Dynamic-shape models only.
+        """
+        t0 = time.perf_counter()
+        self._check_image(image_bgr)
+        if not self.dynamic:
+            raise InputError(f"{self.path}: fixed input size; tiles need a dynamic-shape model")
+        size = (image_bgr.shape[1], image_bgr.shape[0])
+        r = np.array([clip_roi(rc, size, "pose tile") for rc in np.asarray(rects).reshape(-1, 4)], dtype=np.int64)
+        mz = plan_mosaic(r, scales, self.stride, gap)
+        blob = apply_mosaic(image_bgr, mz)
+        t1 = time.perf_counter()
+        out = self.session.run([self.output_name], {self.input_name: blob})[0]
+        t2 = time.perf_counter()
+        det = decode(out, self.layout, self.conf, self.iou, self.max_det)
+        groups: list[list[Person]] = [[] for _ in range(len(r))]
+        if len(det):
+            b = det.boxes.reshape(-1, 2, 2)
+            tile = mz.tile_of(b.mean(axis=1))
+            ok = tile >= 0
+            tile = tile[ok]
+            boxes = mz.to_image(b[ok], tile).reshape(-1, 4)
+            kp = det.keypoints[ok].copy()
+            kp[:, :, :2] = mz.to_image(kp[:, :, :2], tile)
+            people = self._people(boxes, kp, det.scores[ok], r[tile].astype(float))
+            for t, person in zip(tile, people, strict=True):
+                groups[t].append(person)
+        t3 = time.perf_counter()
+        self.last_input_size = mz.input_size
+        self.last_timing = {"preprocess": t1 - t0, "inference": t2 - t1, "postprocess": t3 - t2}
+        return groups
+
+    def _people(self, boxes: np.ndarray, kp: np.ndarray, scores: np.ndarray, regions: np.ndarray) -> list[Person]:
+        """(D, 4) boxes, (D, K, 3) keypoints in image pixels, (D,) scores, (D, 4) regions seen -> people,
+        boxes and keypoints clipped to their region, keypoint confidences below ``keypoint_conf`` -> 0."""
+        lo, hi = regions[:, None, :2], regions[:, None, 2:]
+        boxes = np.clip(boxes.reshape(-1, 2, 2), lo, hi).reshape(-1, 4)
+        kp[:, :, :2] = np.clip(kp[:, :, :2], lo, hi)
+        kp[:, :, 2] = np.where(kp[:, :, 2] < self.keypoint_conf, 0.0, np.clip(kp[:, :, 2], 0.0, 1.0))
+        if kp.shape[1] != NUM_KEYPOINTS:
+            raise InputError(f"{self.path}: model has {kp.shape[1]} keypoints; occpos needs COCO-17")
+        return [Person(kp[i], float(scores[i]), boxes[i]) for i in range(len(boxes))]
+
+    @staticmethod
+    def _check_image(image_bgr: np.ndarray) -> None:
+        if image_bgr.ndim != 3 or image_bgr.shape[2] != 3 or image_bgr.dtype != np.uint8:
+            raise InputError(f"pose input: expected an (H, W, 3) uint8 BGR image, got {image_bgr.shape} "
+                             f"{image_bgr.dtype}")
 
     def frame_keypoints(self, image_bgr: np.ndarray, frame: int = 0, time_s: float = 0.0,
                         source: str | None = None, roi: tuple[int, int, int, int] | None = None
