@@ -8,8 +8,9 @@
   python scripts/bench_fusion.py throughput [--frames 3000] [--cameras 10] [--people 10]
       aggregator core (sync + cluster + fuse + track) macro-messages/s, CPU % and ms per stage, without MQTT,
       on decoded messages (decoding timed apart).
-  python scripts/bench_fusion.py mqtt [--frames 2000]
-      the same load end to end through a real Mosquitto (publishers in a child process).
+  python scripts/bench_fusion.py mqtt [--frames 2000] [--qos 0|1|2] [--drain] [--no-keypoints]
+      the same load end to end through a real Mosquitto (publishers in a child process); --drain: the
+      aggregator's capacity on messages queued in the broker first (see mqtt_throughput).
   python scripts/bench_fusion.py scaling
       cost per fused frame (ms) vs people x cameras.
 
@@ -257,12 +258,13 @@ def _free_port() -> int:
 
 
 def _publisher_proc(url: str, n_cameras: int, n_people: int, n_frames: int, ready, go,
-                    keypoints: bool = True) -> None:
+                    keypoints: bool = True, qos: int = 1) -> None:
     from occpos.config import Config
     from occpos.fuse.messages import encode_estimates
     from occpos.fuse.mqtt import EstimatePublisher
 
     cfg = Config()
+    cfg.mqtt.qos = qos
     msgs = synthetic_messages(n_cameras, n_people, n_frames)
     payloads = [(m.camera, encode_estimates(m.camera, m.frame, m.time, m.estimates, include_keypoints=keypoints))
                 for m in msgs]
@@ -273,23 +275,54 @@ def _publisher_proc(url: str, n_cameras: int, n_people: int, n_frames: int, read
     for cam, p in payloads:
         pubs[cam].publish_payload(p)
     for p in pubs.values():
+        p.flush(timeout=120)  # everything handed to the broker before disconnecting
         p.close()
 
 
+def _count_lines(path: Path, state: dict) -> int:
+    """Lines in a growing file, reading only what was appended since the last call."""
+    if "fh" not in state:
+        if not path.exists():
+            return 0
+        state["fh"], state["n"] = path.open("rb"), 0
+    state["n"] += state["fh"].read().count(b"\n")
+    return state["n"]
+
+
 def mqtt_throughput(args: argparse.Namespace) -> dict:
+    """End to end through a real Mosquitto on this machine.
+
+    live (default): publishers (one process, one paho client per camera, payloads encoded beforehand) publish
+    as fast as they can while the aggregator runs: publisher, broker and aggregator share the cores.
+    --drain: the aggregator's persistent session (QoS >= 1) is registered first, everything is published while
+    it is away (the broker queues it), then the aggregator starts and drains the queue: its own capacity, with
+    only the broker competing for the CPU. Both: wall clock from the aggregator's start (drain) or the
+    publishers' go (live) to the last fused frame written."""
     from occpos.config import Config
+    from occpos.fuse.mqtt import Subscriber
     from occpos.fuse.runner import run_aggregator
 
     mosq = shutil.which("mosquitto") or "/usr/sbin/mosquitto"
     port = _free_port()
     tmp = Path(tempfile.mkdtemp(prefix="bench_mqtt_"))
+    # no broker-side limits on queued / in-flight messages (defaults: 1000 queued, 20 in flight per client)
     (tmp / "m.conf").write_text(f"listener {port} 127.0.0.1\nallow_anonymous true\npersistence false\n"
-                                "max_queued_messages 100000\n")
+                                "max_queued_messages 1000000\nmax_inflight_messages 0\n")
     broker = subprocess.Popen([mosq, "-c", str(tmp / "m.conf")], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         time.sleep(0.5)
         url = f"mqtt://127.0.0.1:{port}"
         cfg = Config()
+        cfg.mqtt.qos = args.qos
+        if args.drain and args.qos < 1:
+            raise SystemExit("--drain needs --qos 1 or 2 (the broker queues QoS 0 messages for no one)")
+        session = "bench-drain" if args.drain else None
+        if session:  # register the persistent session and its subscription, then leave
+            s = Subscriber(url, "occpos/+/people", cfg.mqtt, session=session)
+            if not s.wait_connected(10):
+                raise RuntimeError("no connection to the test broker")
+            time.sleep(0.5)  # SUBACK
+            s.close()
         import threading
 
         stop = threading.Event()
@@ -299,43 +332,58 @@ def mqtt_throughput(args: argparse.Namespace) -> dict:
             try:
                 result.update(run_aggregator(url, "occpos/+/people", tmp / "out", cfg, fps=10.0,
                                              expected=[f"cam{c:02d}" for c in range(args.cameras)],
-                                             progress=False, stop=stop))
+                                             progress=False, stop=stop, session=session))
             except Exception as exc:  # noqa: BLE001 - report and carry on
                 print(f"aggregator failed: {exc!r}", file=sys.stderr)
 
-        th = threading.Thread(target=agg)
-        th.start()
-        time.sleep(1.0)  # subscribed
         ctx = mp.get_context("spawn")
         ready, go = ctx.Event(), ctx.Event()
         proc = ctx.Process(target=_publisher_proc,
-                           args=(url, args.cameras, args.people, args.frames, ready, go, not args.no_keypoints))
+                           args=(url, args.cameras, args.people, args.frames, ready, go, not args.no_keypoints,
+                                 args.qos))
         proc.start()
         if not ready.wait(300):
             raise RuntimeError("publisher process not ready")
+        th = threading.Thread(target=agg)
+        if session:
+            go.set()
+            proc.join(300)  # everything published and queued by the broker for the absent session
+        else:
+            th.start()
+            time.sleep(1.0)  # subscribed
         c0 = time.process_time()
         w0 = time.perf_counter()
-        go.set()
+        if session:
+            th.start()
+        else:
+            go.set()
         out = tmp / "out" / "fused.jsonl"
-        while time.perf_counter() - w0 < 120:
-            time.sleep(0.2)
-            n = sum(1 for _ in out.open()) if out.exists() else 0
-            if n >= args.frames - 2:
+        state: dict = {}
+        while time.perf_counter() - w0 < 300:
+            time.sleep(0.05)
+            if _count_lines(out, state) >= args.frames - 2:
                 break
         wall = time.perf_counter() - w0
         cpu = time.process_time() - c0
         stop.set()
         th.join(30)
         proc.join(30)
-        return {"cameras": args.cameras, "people": args.people, "frames_published": args.frames,
+        if "fh" in state:
+            state["fh"].close()
+        fused = _count_lines(out, {})
+        return {"mode": "drain" if session else "live", "qos": args.qos, "cameras": args.cameras,
+                "people": args.people, "frames_published": args.frames,
                 "keypoints_in_messages": not args.no_keypoints,
-                "fused_frames": result.get("fused_frames"), "received": result.get("received"),
-                "wall_s": wall, "macro_per_s": (result.get("fused_frames") or 0) / wall,
+                "fused_frames_at_stop": fused, "received": result.get("received"),
+                "wall_s": wall, "macro_per_s": min(fused, args.frames) / wall,
                 "messages_per_s": (result.get("received") or 0) / wall,
-                "aggregator_cpu_percent": 100 * cpu / wall, "core_s": result.get("core_s"),
-                "decode_s": result.get("decode_s"), "load_avg_1min": os.getloadavg()[0],
-                "core_macro_per_s": (result.get("fused_frames") or 0) / max(result.get("core_s") or 1e-9, 1e-9),
-                "sync": result.get("sync"), "bytes": result.get("bytes")}
+                "aggregator_process_cpu_percent": 100 * cpu / wall,
+                "aggregator_cpu_s": result.get("cpu_s"), "core_s": result.get("core_s"),
+                "decode_s": result.get("decode_s"), "stage_s": result.get("stage_s"),
+                "load_avg_1min": os.getloadavg()[0],
+                "sync": {k: v for k, v in (result.get("sync") or {}).items() if k in ("macro_messages",
+                                                                                      "discarded_fraction")},
+                "bytes": result.get("bytes"), "queue_overflow": result.get("queue_overflow")}
     finally:
         broker.terminate()
         broker.wait(5)
@@ -355,6 +403,9 @@ def main() -> None:
     ap.add_argument("--fuse", action="append", metavar="KEY=VALUE",
                     help="accuracy: override a fuse config parameter (repeatable), e.g. negative_evidence=false")
     ap.add_argument("--no-keypoints", action="store_true", help="mqtt, throughput: messages without keypoints")
+    ap.add_argument("--qos", type=int, default=1, choices=[0, 1, 2], help="mqtt: QoS of publishers and aggregator")
+    ap.add_argument("--drain", action="store_true",
+                    help="mqtt: publish everything into the broker first (persistent session), then drain it")
     args = ap.parse_args()
     fn = {"accuracy": accuracy, "throughput": throughput, "mqtt": mqtt_throughput, "scaling": scaling}[args.what]
     res = fn(args)

@@ -67,10 +67,10 @@ def parse_url(url: str, default_topic: str = "") -> BrokerURL:
 
 
 def _client(client_id: str, cfg: Any, username: str | None, password: str | None, tls_ca: str | None,
-            tls: bool) -> Any:
+            tls: bool, clean_session: bool = True) -> Any:
     import paho.mqtt.client as mqtt
 
-    c = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, client_id=client_id, clean_session=True,
+    c = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, client_id=client_id, clean_session=clean_session,
                     protocol=mqtt.MQTTv311)
     if username is not None:
         c.username_pw_set(username, password)
@@ -225,11 +225,13 @@ class Subscriber:
 
     Re-subscribes on each (re)connection; the queue is bounded (``maxsize`` messages): when the consumer falls
     behind, the newest messages are dropped and counted in :attr:`overflow` (stale data is useless live).
+    ``session``: a persistent session name (client id ``occpos-<session>``, MQTT clean session off): with QoS >= 1
+    the broker keeps the messages published while this client is away and delivers them on its return.
     """
 
     def __init__(self, url: str, topic: str | None, cfg: Any, *, username: str | None = None,
                  password: str | None = None, tls_ca: str | None = None, name: str = "aggregator",
-                 maxsize: int = 100_000) -> None:
+                 maxsize: int = 100_000, session: str | None = None) -> None:
         self.url = parse_url(url, default_topic="occpos/+/people")
         self.topic = topic or self.url.topic
         self.cfg = cfg
@@ -237,9 +239,11 @@ class Subscriber:
         self.queue: queue.Queue[Received] = queue.Queue(maxsize=maxsize)
         self.overflow = 0
         self._conn = _Connection(name)
-        self._client = _client(f"occpos-{name}-{os.getpid()}-{id(self) & 0xFFFF:x}", cfg,
+        client_id = f"occpos-{session}" if session else f"occpos-{name}-{os.getpid()}-{id(self) & 0xFFFF:x}"
+        self._client = _client(client_id, cfg,
                                username if username is not None else self.url.username,
-                               password if password is not None else self.url.password, tls_ca, self.url.tls)
+                               password if password is not None else self.url.password, tls_ca, self.url.tls,
+                               clean_session=not session)
         self._client.on_connect = self._on_connect
         self._client.on_disconnect = self._conn.on_disconnect
         self._client.on_message = self._on_message

@@ -15,6 +15,7 @@ from __future__ import annotations
 import heapq
 import json
 import logging
+import math
 import os
 import time
 from collections.abc import Iterator
@@ -60,15 +61,26 @@ class FusedOutput:
         self.rows = 0
 
     def write(self, ff: FusedFrame) -> None:
-        self.writer.write(ff.rows)
-        self.rows += len(ff.rows)
-        rec = {"frame": ff.macro.index, "time": round(ff.macro.time, 6), "cameras": ff.macro.cameras,
-               "people": [{"xy": [round(float(e.xy[0]), 4), round(float(e.xy[1]), 4)],
-                           "cov": [float(f"{e.cov[0, 0]:.6g}"), float(f"{e.cov[0, 1]:.6g}"),
-                                   float(f"{e.cov[1, 1]:.6g}")],
-                           "height": round(float(e.height), 4) if np.isfinite(e.height) else None,
-                           "method": e.method, "cameras": e.extra.get("cameras", e.camera)} for e in ff.fused]}
-        self._fused.write(json.dumps(rec, separators=(",", ":")) + "\n")
+        self.write_many([ff])
+
+    def write_many(self, frames: list[FusedFrame]) -> None:
+        """Append the frames (in order) to every file, flushing once (the live aggregator writes what one batch
+        of messages closed; the files are the same as with one write per frame)."""
+        if not frames:
+            return
+        rows = [r for ff in frames for r in ff.rows]
+        self.writer.write(rows)
+        self.rows += len(rows)
+        lines = []
+        for ff in frames:
+            rec = {"frame": ff.macro.index, "time": round(ff.macro.time, 6), "cameras": ff.macro.cameras,
+                   "people": [{"xy": [round(float(e.xy[0]), 4), round(float(e.xy[1]), 4)],
+                               "cov": [float(f"{e.cov[0, 0]:.6g}"), float(f"{e.cov[0, 1]:.6g}"),
+                                       float(f"{e.cov[1, 1]:.6g}")],
+                               "height": round(float(e.height), 4) if math.isfinite(e.height) else None,
+                               "method": e.method, "cameras": e.extra.get("cameras", e.camera)} for e in ff.fused]}
+            lines.append(json.dumps(rec, separators=(",", ":")) + "\n")
+        self._fused.write("".join(lines))
         self._fused.flush()
 
     def close(self) -> None:
@@ -221,15 +233,18 @@ def run_aggregator(url: str, topic: str | None, outdir: Path, cfg: Any, *, publi
                    username: str | None = None, password: str | None = None, tls_ca: str | None = None,
                    fps: float | None = None, duration: float | None = None, expected: list[str] | None = None,
                    cameras: dict[str, Camera] | None = None, body: Any = None, connect_timeout: float = 10.0,
-                   progress: bool = True, stop: Any = None) -> dict:
-    """Subscribe, synchronise, fuse, track, write (and publish) until ``duration`` s, ``stop.is_set()`` or Ctrl-C."""
+                   progress: bool = True, stop: Any = None, session: str | None = None) -> dict:
+    """Subscribe, synchronise, fuse, track, write (and publish) until ``duration`` s, ``stop.is_set()`` or Ctrl-C.
+
+    ``session``: persistent MQTT session name (see :class:`occpos.fuse.mqtt.Subscriber`): with QoS >= 1 the broker
+    keeps what was published while the aggregator was away."""
     from occpos.fuse.mqtt import Subscriber
     from occpos.progress import Progress
     from occpos.track.output import row_record
 
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
-    sub = Subscriber(url, topic, cfg.mqtt, username=username, password=password, tls_ca=tls_ca)
+    sub = Subscriber(url, topic, cfg.mqtt, username=username, password=password, tls_ca=tls_ca, session=session)
     if not sub.wait_connected(connect_timeout):
         refused = sub.connection.refused
         sub.close()
@@ -241,14 +256,16 @@ def run_aggregator(url: str, topic: str | None, outdir: Path, cfg: Any, *, publi
     counters = Counters()
     core_s = 0.0    # sync + cluster + fuse + track (s of wall clock)
     decode_s = 0.0  # JSON decoding and validation
+    cpu = {"decode": 0.0, "core": 0.0, "output": 0.0}  # CPU s of this thread per stage (thread_time)
+    thread_cpu0, process_cpu0 = time.thread_time(), time.process_time()
     t_start = time.time()
     t_end = t_start + duration if duration else float("inf")
     max_bytes = int(cfg.mqtt.max_message_bytes)
     interrupted = False
 
     def emit(frames: list[FusedFrame]) -> None:
+        out.write_many(frames)
         for ff in frames:
-            out.write(ff)
             if publish:
                 sub.publish(publish, encode_tracks(ff.macro.index, ff.macro.time,
                                                    [row_record(r, EXTRA_COLUMNS) for r in ff.rows]))
@@ -258,7 +275,7 @@ def run_aggregator(url: str, topic: str | None, outdir: Path, cfg: Any, *, publi
             while time.time() < t_end and not (stop is not None and stop.is_set()):
                 batch = sub.get_batch(timeout=0.02)
                 now = time.time()
-                d0 = time.perf_counter()
+                d0, dc0 = time.perf_counter(), time.thread_time()
                 msgs = []
                 for item in batch:
                     counters.received += 1
@@ -272,13 +289,17 @@ def run_aggregator(url: str, topic: str | None, outdir: Path, cfg: Any, *, publi
                     if np.isfinite(msg.sent):
                         counters.delays.setdefault(msg.camera, []).append(item.received - msg.sent)
                     msgs.append(msg)
-                c0 = time.perf_counter()
+                c0, cc0 = time.perf_counter(), time.thread_time()
                 decode_s += c0 - d0
+                cpu["decode"] += cc0 - dc0
                 for msg in msgs:  # a batch is what arrived since the last poll: pushed, then one poll
                     engine.push(msg, now)
                 frames = engine.poll(now)
                 core_s += time.perf_counter() - c0
+                oc0 = time.thread_time()
+                cpu["core"] += oc0 - cc0
                 emit(frames)
+                cpu["output"] += time.thread_time() - oc0
                 if frames:
                     bar.advance(len(frames), received=counters.received)
     except KeyboardInterrupt:
@@ -295,6 +316,10 @@ def run_aggregator(url: str, topic: str | None, outdir: Path, cfg: Any, *, publi
                 "received": counters.received, "bytes": counters.bytes, "dropped": counters.errors,
                 "queue_overflow": sub.overflow, "rows": out.rows, "wall_s": wall,
                 "core_s": core_s, "decode_s": decode_s,
+                # CPU s: this thread per stage, the thread in all, and the process (paho's network thread and
+                # queue hand-off are most of the difference)
+                "cpu_s": {**cpu, "main_thread": time.thread_time() - thread_cpu0,
+                          "process": time.process_time() - process_cpu0},
                 "reconnects": max(0, sub.connection.connects - 1), "interrupted": interrupted,
                 "network_delay_s": {c: {"mean": float(np.mean(d)), "max": float(np.max(d))}
                                     for c, d in sorted(counters.delays.items()) if d},

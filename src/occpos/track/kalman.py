@@ -30,6 +30,7 @@ _I4 = np.eye(4)
 # where the three blocks of Q (position-position, position-velocity, velocity-velocity) sit in the (4, 4) matrix
 _QPP = np.diag([1.0, 1.0, 0.0, 0.0])
 _QPV = np.eye(4, k=2) + np.eye(4, k=-2)
+_QPV_UPPER = np.eye(4, k=2)  # where dt sits in F
 _QVV = np.diag([0.0, 0.0, 1.0, 1.0])
 
 # Initial velocity standard deviation of a new track: adults' comfortable gait speed is 1.3-1.5 m/s and their
@@ -169,14 +170,16 @@ class KalmanBank:
 
     def _predict(self, x: np.ndarray, P: np.ndarray, dt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(n, 4), (n, 4, 4), (n,) s -> predicted (n, 4), (n, 4, 4)."""
-        if (dt == dt[0]).all():  # the usual case: every track was at the previous frame's time
-            F, Q = transition(float(dt[0])), process_noise(float(dt[0]), self.accel_sigma)
+        q2 = self.accel_sigma ** 2
+        if (dt == dt[0]).all():  # the usual case: every track was at the previous frame's time (one F, Q)
+            d = float(dt[0])
+            F = _I4 + d * _QPV_UPPER
+            Q = q2 * (0.25 * d ** 4 * _QPP + 0.5 * d ** 3 * _QPV + d ** 2 * _QVV)
             return x @ F.T, F @ P @ F.T + Q
         F = np.broadcast_to(_I4, (len(dt), 4, 4)).copy()
         F[:, 0, 2] = F[:, 1, 3] = dt
         x = x.copy()
         x[:, :2] += dt[:, None] * x[:, 2:]
-        q2 = self.accel_sigma ** 2
         Q = (q2 * 0.25 * dt ** 4)[:, None, None] * _QPP + (q2 * 0.5 * dt ** 3)[:, None, None] * _QPV \
             + (q2 * dt ** 2)[:, None, None] * _QVV                               # Q blocks (module docstring)
         return x, F @ P @ F.transpose(0, 2, 1) + Q
