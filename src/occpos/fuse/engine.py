@@ -319,8 +319,8 @@ class FusionEngine:
             self._start()
         assert self.sync is not None
         out = []
-        while self.sync.pending():
-            live = self._live_cameras(now)
+        live = self._live_cameras(now)  # fixed during one poll: arrivals only change in push
+        while self.sync.has_pending():
             if self.sync.complete(live):
                 pass
             elif self.live and self.sync.any_past():

@@ -142,6 +142,10 @@ class TimeSync:
     def pending(self) -> int:
         return sum(len(q) for q in self.queues.values())
 
+    def has_pending(self) -> bool:
+        """Whether any message is queued (:meth:`pending` > 0, without counting)."""
+        return any(self.queues.values())
+
     def head_time(self) -> float | None:
         """Oldest queued capture time (s), or None when all queues are empty."""
         heads = [q[0][0] for q in self.queues.values() if q]
