@@ -84,7 +84,8 @@ def fuse_window(estimates: list[PersonEstimate], cfg: Any, cameras: dict[str, Ca
     xy, cov, cams = arrays.xy, arrays.cov, arrays.cams
     # per-camera covariances miss model errors (pose, body shape): a floor in the clustering distance only
     ccov = cov + _I2 * fc.cluster_sigma ** 2 if fc.cluster_sigma > 0 else cov
-    groups, dist = cluster_arrays(xy, ccov, cams, fc.cluster_distance, fc.max_distance)
+    pairs: list = []
+    groups, dist = cluster_arrays(xy, ccov, cams, fc.cluster_distance, fc.max_distance, pairs=pairs)
     if fc.reattach:
         groups = reattach_singletons(groups, xy, ccov, cams, fc.cluster_distance, fc.max_distance)
     arrays_k = arrays
@@ -98,8 +99,9 @@ def fuse_window(estimates: list[PersonEstimate], cfg: Any, cameras: dict[str, Ca
             estimates = [estimates[i] for i in idx]
             dist = dist[np.ix_(idx, idx)]
             arrays_k = arrays.take(idx)
+            pairs = []  # indices changed: fuse_groups uses the dense matrix
     if not (fc.joint and body is not None and cameras):
-        return fuse_groups(estimates, groups, dist, fc.gate, fc.common_sigma, arrays=arrays_k)
+        return fuse_groups(estimates, groups, dist, fc.gate, fc.common_sigma, arrays=arrays_k, pairs=pairs or None)
     out = []
     for g in groups:
         members = [estimates[i] for i in g]

@@ -95,10 +95,13 @@ def inv2(m: np.ndarray) -> np.ndarray:
 
 
 def fuse_groups(estimates: list[PersonEstimate], groups: list[list[int]], dist: np.ndarray, gate: float = 3.5,
-                common_sigma: float = 0.0, arrays: EstimateArrays | None = None) -> list[PersonEstimate]:
+                common_sigma: float = 0.0, arrays: EstimateArrays | None = None,
+                pairs: list | None = None) -> list[PersonEstimate]:
     """:func:`fuse_mean` of every group at once (vectorised over estimates; ``dist`` the (N, N) clustering
     distances, whose squares are the gate's Mahalanobis distances). Same results as calling fuse_mean per group.
-    ``arrays``: the estimates' columns when the caller has them (else built here).
+    ``arrays``: the estimates' columns when the caller has them (else built here); ``pairs``: the (i, j, d)
+    arrays of every pair with a distance below FORBIDDEN (``cluster_arrays(pairs=...)``), which make the medoid
+    scores O(pairs) instead of O(N^2).
 
     Every per-group sum is one product with the (G, N) membership matrix (kept members only), every per-group
     minimum / maximum one reduction over it: a fixed handful of NumPy calls per window, whatever G.
@@ -114,7 +117,19 @@ def fuse_groups(estimates: list[PersonEstimate], groups: list[list[int]], dist: 
     labels[flat] = np.repeat(np.arange(G), sizes)
     member = labels[None, :] == np.arange(G)[:, None]                             # (G, N) membership
     # medoid of every group: least summed distance to its own group's members (first such, as argmin picks)
-    score = np.where(member[labels], dist, 0.0).sum(axis=1)                        # (N,)
+    if pairs is None:
+        score = np.where(member[labels], dist, 0.0).sum(axis=1)                    # (N,)
+    else:  # from the pair list: within-group pairs not in it are at the FORBIDDEN distance
+        from occpos.fuse.cluster import FORBIDDEN
+
+        pi, pj, pd = pairs
+        w_in = labels[pi] == labels[pj]
+        pi, pj, pd = pi[w_in], pj[w_in], pd[w_in]
+        score = np.zeros(n)
+        score += np.bincount(pi, pd, n)
+        score += np.bincount(pj, pd, n)
+        found = np.bincount(pi, minlength=n) + np.bincount(pj, minlength=n)
+        score += (sizes[labels] - 1 - found) * FORBIDDEN
     medoid = np.argmin(np.where(member, score[None, :], np.inf), axis=1)           # (G,)
     keep = (dist[np.arange(n), medoid[labels]] <= gate) | (sizes[labels] < 3)
     keep[medoid] = True
