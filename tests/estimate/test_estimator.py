@@ -242,3 +242,20 @@ def test_measured_height_ignores_a_false_ankle(thesis_camera):
     person.keypoints[ANKLES[0], :2] = thesis_camera.project(np.array([[4.7, 6.0, 0.19]]))[0]
     m = est.measure_body(person)
     assert m is not None and abs(m.height - 1.80) < 0.01 and np.isnan(m.keypoint_heights[ANKLES[0]])
+
+
+def test_measured_height_of_a_far_person_from_a_low_camera():
+    """A low camera (2.2 m, like WILDTRACK's IDIAP2) and a person 15 m away with 2 px/100 px keypoint noise:
+    floor-plane errors are metres long, so the joint solve's outlier gate must grow with the pixel noise (a fixed
+    0.5 m gate dropped the ankles and measured 29 % of such people)."""
+    from testkit import look_at_camera
+
+    cam = look_at_camera(center=[0.0, 0.0, 2.2], target=[15.0, 0.0, 0.0], name="low")
+    body = BodyModel.default()
+    est = PositionEstimator(cam, body)
+    rng = np.random.default_rng(4)
+    hs = [est.measure_height(synth_person(cam, body, [15.0, y], 1.75, rng, pixel_sigma=2.0))
+          for y in rng.uniform(-2.0, 2.0, 40)]
+    ok = [h for h in hs if h is not None]
+    assert len(ok) >= 36
+    assert abs(np.median(ok) - 1.75) < 0.05

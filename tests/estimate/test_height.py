@@ -23,7 +23,7 @@ def test_default_until_measured_then_interim_until_a_consistent_window():
         assert f.height == pytest.approx((w0 * cfg.default + wm * values[:n].mean()) / (w0 + wm))
         sigmas.append(f.sigma)
     assert sigmas[0] == pytest.approx(1 / np.sqrt(1 / cfg.default_sigma ** 2 + 1 / cfg.max_std ** 2))
-    assert all(a >= b for a, b in zip(sigmas, sigmas[1:])) and min(sigmas) >= cfg.min_sigma
+    assert np.all(np.diff(sigmas) <= 0) and min(sigmas) >= cfg.min_sigma
     f.update(values[-1])
     assert f.known
     assert f.height == pytest.approx(values.mean())

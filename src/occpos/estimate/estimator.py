@@ -48,11 +48,16 @@ _GN_ITERS = 8  # Gauss-Newton iterations of 'lsq' (converges in 2-3 from the wme
 _OUTLIER_K = 2.0  # rejection at sqrt(t^2 + (k sigma)^2): k = 2 keeps ~86 % of honest 2-D points before t helps
 _ELEVATION_SIGNIFICANCE = 3.0  # report z when dz > 3 sigma (brief / issue 4)
 _UPRIGHT_SHOULDER_TOL = 0.06  # |z_shoulder / z_eye - r_shoulder / r_eye| above this = bending (chosen here)
-# m: a keypoint whose floor point is farther than this from the joint height solve's position leaves it (a false
-# ankle behind an obstacle); not a chi-square gate: a walking ankle swings +-stride/4 = 0.35 m (1.4 m stride)
-# about the body, the two ankles cancel, and a 3.7-sigma gate (0.26 m with the fitted 7 cm) dropped one of them,
-# which biased the height (thesis scenes, measured here: per-frame height std 0.024 -> 0.044 m while walking)
+# Joint height solve: a keypoint whose floor point is farther than sqrt(0.5^2 + (3 sigma_i)^2) m from the solution
+# leaves it (a false ankle behind an obstacle; sigma_i its floor-plane sd from pixel noise). The 0.5 m (body
+# scatter and gait, which the default body model's sigmas already include, so not added again):
+# a walking ankle swings +-stride/4 = 0.35 m (1.4 m stride) about the body, the two ankles cancel, and a plain
+# 3.7-sigma gate (0.26 m with the fitted 7 cm) dropped one of them, which biased the height (thesis scenes,
+# measured here: per-frame height std 0.024 -> 0.044 m while walking). The sigma term: a far person seen by a low
+# camera has metre-long floor-plane errors (WILDTRACK IDIAP2, 2.2 m high: 0.5 m alone measured 583 of 2038
+# people, 29 %).
 _HEIGHT_OUTLIER_M = 0.5
+_HEIGHT_OUTLIER_K = 3.0
 
 
 @dataclass
@@ -328,8 +333,9 @@ class PositionEstimator:
         (thesis Table 4.3: ratio std 0.004-0.014); with the ankles as the only floor reference their error
         moves the measured height of the whole person (a simulated 1.867 m person whose ankles sit 0.035 x
         height below the model measured 1.913 m, and its track stood 6 cm off); the joint solve spreads it over
-        all keypoints (measured, docs/accuracy.md). A keypoint farther than ``_HEIGHT_OUTLIER_M`` from the
-        solution (a false ankle) is dropped and the solve repeated; without an ankle left: None.
+        all keypoints (measured, docs/accuracy.md). A keypoint farther than ``sqrt(0.5^2 + (3 sigma_i)^2)`` m
+        (``sigma_i`` its floor-plane pixel-noise sd) from the solution (a false ankle) is dropped and the solve
+        repeated; without an ankle left: None.
         Upright: eyes/ears above shoulders above hips above knees above ankles in the image, and the shoulder
         height consistent with the eye/ear height (bending fails this). ``body fit`` measures the heights of
         people without a given height with this same method, so fitted ratios and measured heights agree.
@@ -364,9 +370,10 @@ class PositionEstimator:
         conf_w = np.maximum(kp[idx, 2], cfg.conf_floor)
         h_px = float(np.ptp(kp[idx, 1])) / max(float(np.ptp(r)), 0.5)  # image height of the person (px)
         s_px = cfg.pixel_sigma * h_px / 100.0
-        V = (s_px ** 2 * np.einsum("nij,nkj->nik", geo.dxy_duv, geo.dxy_duv)
-             + (body.sigmas[idx] ** 2 + _SIGMA_FLOOR ** 2)[:, None, None] * np.eye(2))
+        V_pix = s_px ** 2 * np.einsum("nij,nkj->nik", geo.dxy_duv, geo.dxy_duv)
+        V = V_pix + (body.sigmas[idx] ** 2 + _SIGMA_FLOOR ** 2)[:, None, None] * np.eye(2)
         W = conf_w[:, None, None] * _inv2(V)
+        gate = np.sqrt(_HEIGHT_OUTLIER_M ** 2 + _HEIGHT_OUTLIER_K ** 2 * np.linalg.eigvalsh(V_pix)[:, -1])  # (n,) m
         keep = np.ones(idx.size, bool)
         theta = None
         for _ in range(3):
@@ -378,7 +385,7 @@ class PositionEstimator:
                 return None
             theta = np.linalg.solve(M, np.einsum("nji,njk,nk->i", At, Wt, b[keep]))
             dist = np.linalg.norm(np.einsum("nij,j->ni", A, theta) - b, axis=1)  # (n,) m
-            bad = keep & (dist > _HEIGHT_OUTLIER_M)
+            bad = keep & (dist > gate)
             if not bad.any():
                 break
             keep &= ~(dist >= dist[keep].max())                    # drop the worst one, solve again
