@@ -350,7 +350,10 @@ def mqtt_throughput(args: argparse.Namespace) -> dict:
             proc.join(300)  # everything published and queued by the broker for the absent session
         else:
             th.start()
-            time.sleep(1.0)  # subscribed
+            t_sub = time.perf_counter()  # fused.jsonl is created once connected (the SUBSCRIBE goes out then)
+            while not (tmp / "out" / "fused.jsonl").exists() and time.perf_counter() - t_sub < 30:
+                time.sleep(0.05)
+            time.sleep(0.5)  # SUBACK
         c0 = time.process_time()
         w0 = time.perf_counter()
         if session:
@@ -359,9 +362,16 @@ def mqtt_throughput(args: argparse.Namespace) -> dict:
             go.set()
         out = tmp / "out" / "fused.jsonl"
         state: dict = {}
+        last, t_last = -1, time.perf_counter()
         while time.perf_counter() - w0 < 300:
             time.sleep(0.05)
-            if _count_lines(out, state) >= args.frames - 2:
+            n = _count_lines(out, state)
+            if n >= args.frames - 2:
+                break
+            if n != last:
+                last, t_last = n, time.perf_counter()
+            elif not proc.is_alive() and time.perf_counter() - t_last > 10:
+                print(f"no progress for 10 s after the publishers finished: {n} fused frames", file=sys.stderr)
                 break
         wall = time.perf_counter() - w0
         cpu = time.process_time() - c0
