@@ -66,6 +66,9 @@ class PoseConfig:
                                      "constant-velocity prediction; empty = the wide margin for everyone")
     adaptive_mosaic: bool = p(True, "-", "adaptive crops: all crops of a frame in ONE inference (packed with 32 px "
                               "of grey between them); false = one inference per crop")
+    adaptive_full_model: str = p("", "path", "adaptive: a cheaper model for the full passes (e.g. "
+                                 "'yolo11n-pose-int8'); the people it finds are then looked at in crops with the "
+                                 "main model (keypoints from the main model); empty = the main model")
 
 
 @dataclass
