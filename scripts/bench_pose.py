@@ -27,7 +27,8 @@ inference) and ``infer``, the share of full-pass frames, and the first-detection
 (frames after the first frame in which the full pass of the same model finds them; mean and max), and the
 keypoint difference to the full ROI pass on the same frame (``kp med/p90``: median / 90th percentile distance in
 original pixels over the keypoints with full-pass confidence >= 0.5 of people matched at IoU >= 0.5, on the crop
-frames: a full frame is the full pass itself). ``net kpx``: network input pixels per frame (padding and mosaic
+frames, and on the full frames too when a ``full_model`` finds the people there: otherwise a full frame is the full
+pass itself). ``net kpx``: network input pixels per frame (padding and mosaic
 gaps included), the deterministic cost proxy.
 
 ``--runner`` chooses the adaptive runner settings, one row each per N: ``plain`` (the runner's constructor
@@ -156,6 +157,11 @@ def make_runner(spec: str, model, n_full: int, roi, coarse):
     out: dict = {}
     for item in filter(None, "" if spec == "plain" else spec.split(";")):
         k, v = item.split("=", 1)
+        if k.strip() == "full_model":
+            from occpos.pose.model import PoseModel
+
+            out["full_model"] = PoseModel(v, imgsz=model.imgsz, conf=model.conf, intra_op_threads=model.threads[0])
+            continue
         out[k.strip()] = (tuple(float(x) for x in v.split(":")) if ":" in v else
                           bool(int(v)) if k.strip() == "mosaic" else float(v))
     return AdaptivePoseRunner(model, full_every=n_full, roi=roi, coarse=coarse, **out)
@@ -258,7 +264,7 @@ def main() -> None:
                 if c is full_ref:
                     ref_people = people
             if ref_people is not None and "runner" in c and c["model"] is full_ref["model"] and \
-                    c["runner"].last_stats.kind == "crops":
+                    (c["runner"].last_stats.kind == "crops" or c["runner"].full_model is not None):
                 c["kp"].append(keypoint_distances(ref_people, people))
             boxes = np.array([p.bbox for p in people]).reshape(-1, 4)
             rows_hit = matched_rows(gt.get(i, np.zeros((0, 4))), boxes)

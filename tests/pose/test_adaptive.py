@@ -230,9 +230,16 @@ def test_detect_tiles_finds_what_the_single_crops_find(pets):
     assert np.median(d) < 1.0, np.median(d)
 
 
-def test_fast_runner_keeps_the_people_of_the_full_pass(pets):
+@pytest.mark.parametrize("full_model", ["", "yolo11n-pose-int8"])
+def test_fast_runner_keeps_the_people_of_the_full_pass(pets, full_model):
+    from occpos.config import load_config
+
     model, frames = pets
-    runner = AdaptivePoseRunner(model, full_every=5, roi=ROI, person_px=128, motion_margin=(8, 0.1), mosaic=True)
+    cfg = load_config(None).pose  # the config defaults: motion margin, person_px, mosaic
+    cfg.adaptive, cfg.adaptive_full_model = 5, full_model
+    runner = AdaptivePoseRunner.from_config(model, cfg, ROI)
+    assert runner.mosaic and runner.person_px > 0 and runner.motion_margin is not None
+    assert (runner.full_model is None) == (not full_model)
     for k, img in enumerate(frames):
         ref = [p for p in model(img, ROI) if p.score > 0.5]
         got = runner(img)
@@ -243,6 +250,8 @@ def test_fast_runner_keeps_the_people_of_the_full_pass(pets):
         if st.kind == "crops":
             # one mosaic (+ one for the re-looks at cut people), well under a third of the full pass's pixels
             assert st.calls == 1 + (st.retries > 0) and st.net_pixels < 0.33 * 1280 * 704, st
+        elif full_model:  # the int8 full pass + one mosaic of the main model around the people it found
+            assert st.calls == 2 + (st.retries > 0) and ROI not in st.crops, st
 
 
 def test_cli_pose_adaptive(tmp_path, capsys):

@@ -160,3 +160,22 @@ def test_from_config_reads_the_fast_crop_settings():
         AdaptivePoseRunner.from_config(ScaleModel([[0, 0, 1, 1]]), cfg, ROI)
     with pytest.raises(InputError):
         AdaptivePoseRunner(ScaleModel([[0, 0, 1, 1]]), person_px=-1)
+
+
+def test_full_model_finds_people_and_the_main_model_gives_their_keypoints():
+    image = np.zeros((576, 768, 3), np.uint8)
+    people = [[100, 100, 130, 160], [400, 250, 450, 370]]
+    cheap = ScaleModel([[98, 102, 131, 158], [402, 248, 449, 372]])  # approximate boxes
+    main = ScaleModel(people)
+    runner = AdaptivePoseRunner(main, full_every=3, roi=ROI, motion_margin=(8, 0.1), full_model=cheap)
+    got = runner(image)
+    st = runner.last_stats
+    assert st.kind == "full" and st.reason == "first"
+    assert cheap.calls == [(ROI, None)]                       # the full pass ran on the cheap model only
+    assert ROI not in [c[0] for c in main.calls] and len(main.calls) == 2  # main model: one crop per person
+    assert sorted(p.bbox.tolist() for p in got) == sorted(people)       # people and keypoints from the main model
+    expected = expand_boxes(cheap.boxes, 8, 0.1, 64, ROI)   # tight margin around the cheap model's boxes
+    assert sorted(c[0] for c in main.calls) == sorted(tuple(r) for r in expected)
+    assert st.calls == 3
+    nobody = AdaptivePoseRunner(main, full_every=3, roi=ROI, full_model=ScaleModel(np.zeros((0, 4))))
+    assert nobody(image) == [] and nobody.last_stats.kind == "full"

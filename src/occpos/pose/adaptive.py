@@ -19,6 +19,10 @@ constructor's defaults are the plain runner), measured on the whole PETS video (
 - ``mosaic``: all crops of a frame are packed into ONE network input (:meth:`PoseModel.detect_tiles`,
   :func:`~occpos.pose.letterbox.plan_mosaic`; 32 px of grey between tiles): one inference instead of ~3-4, more
   input pixels (the gaps) but no per-call overhead.
+- ``full_model`` (config ``pose.adaptive_full_model``, off by default): the full passes run on a cheaper model
+  (``yolo11n-pose-int8``: 0.63x the fp32 inference time at 1280x704, measured interleaved on 40 PETS frames), and
+  the people it finds are looked at with the main model in one mosaic of tight crops, so keypoints still come from
+  the fp32 model; the people found are the int8 model's (higher recall, lower precision on PETS, see below).
 
 PETS S2.L1, 795 frames, N = 5, 1280x960 scale, auto ROI; crop frames only (full passes replayed from a full-pass
 run, so the columns compare the crops), shared machine at load ~4.8; recall of the whole run (full pass every
@@ -213,6 +217,9 @@ class AdaptivePoseRunner:
             this margin instead of ``margin_px``/``margin_frac`` (people without one keep the wide margin).
         mosaic: run all crops of a frame as ONE inference (:meth:`PoseModel.detect_tiles`), ``mosaic_gap``
             pixels of grey between them.
+        full_model: None, or a cheaper model (e.g. the int8 network at the same ``imgsz``) that runs the full
+            pass instead of ``model``; the people it finds are then looked at with ``model`` in crops (tight
+            ``motion_margin``), so the keypoints still come from ``model``.
 
     Attributes:
         last_stats: :class:`AdaptiveStats` of the last call.
@@ -224,7 +231,7 @@ class AdaptivePoseRunner:
                  min_crop_px: int = DEFAULT_MIN_CROP_PX, hold_frames: int = DEFAULT_HOLD_FRAMES,
                  max_crop_fraction: float = DEFAULT_MAX_CROP_FRACTION, coarse: Any | None = None,
                  person_px: float = 0.0, motion_margin: tuple[float, float] | None = None,
-                 mosaic: bool = False, mosaic_gap: int = DEFAULT_MOSAIC_GAP_PX) -> None:
+                 mosaic: bool = False, mosaic_gap: int = DEFAULT_MOSAIC_GAP_PX, full_model: Any | None = None) -> None:
         if int(full_every) < 1:
             raise InputError(f"adaptive pose: full_every must be >= 1 frame, got {full_every}")
         if not getattr(model, "dynamic", True):
@@ -245,6 +252,7 @@ class AdaptivePoseRunner:
         self.person_px = float(person_px)
         self.motion_margin = None if motion_margin is None else (float(motion_margin[0]), float(motion_margin[1]))
         self.mosaic, self.mosaic_gap = bool(mosaic), int(mosaic_gap)
+        self.full_model = full_model
         self._memory = np.zeros((0, 4))      # (M, 4) boxes of known people when last seen, original pixels
         self._age = np.zeros(0, dtype=int)   # (M,) frames since each was last detected
         self._vel = np.zeros((0, 2))         # (M, 2) px/frame box-centre velocity, NaN = no motion estimate
@@ -260,15 +268,16 @@ class AdaptivePoseRunner:
     def from_config(cls, model: Any, cfg: Any, roi: Rect | None = None) -> AdaptivePoseRunner:
         """From the ``pose`` section (``adaptive`` = N >= 1, ``adaptive_margin``, ``adaptive_margin_frac``,
         ``adaptive_hold``, ``adaptive_coarse`` = [W, H] of the coarse pass or empty, ``adaptive_person_px``,
-        ``adaptive_motion_margin`` = [px, fraction] or empty, ``adaptive_mosaic``)."""
+        ``adaptive_motion_margin`` = [px, fraction] or empty, ``adaptive_mosaic``, ``adaptive_full_model`` = a
+        model name or path, or empty)."""
+        from occpos.pose.model import parse_imgsz
+
         coarse = None
         if getattr(cfg, "adaptive_coarse", None):
-            from occpos.pose.model import PoseModel, parse_imgsz
-
-            coarse = PoseModel(model.path, imgsz=parse_imgsz(cfg.adaptive_coarse, "pose.adaptive_coarse"),
-                               conf=model.conf, iou=model.iou, keypoint_conf=model.keypoint_conf,
-                               intra_op_threads=model.threads[0], inter_op_threads=model.threads[1],
-                               max_det=model.max_det)
+            coarse = _sibling(model, model.path, parse_imgsz(cfg.adaptive_coarse, "pose.adaptive_coarse"))
+        full_model = None
+        if getattr(cfg, "adaptive_full_model", ""):
+            full_model = _sibling(model, cfg.adaptive_full_model, model.imgsz)
         mm = list(getattr(cfg, "adaptive_motion_margin", None) or [])
         if mm and len(mm) != 2:
             raise InputError(f"pose.adaptive_motion_margin: expected [px, fraction] or empty, got {mm}")
@@ -276,7 +285,7 @@ class AdaptivePoseRunner:
                    margin_frac=cfg.adaptive_margin_frac, hold_frames=cfg.adaptive_hold, coarse=coarse,
                    person_px=float(getattr(cfg, "adaptive_person_px", 0.0) or 0.0),
                    motion_margin=(float(mm[0]), float(mm[1])) if mm else None,
-                   mosaic=bool(getattr(cfg, "adaptive_mosaic", False)))
+                   mosaic=bool(getattr(cfg, "adaptive_mosaic", False)), full_model=full_model)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -395,7 +404,13 @@ class AdaptivePoseRunner:
                 reason = "crowded"
         if reason:
             st.kind, st.reason = "full", reason
-            people = self._run(image_bgr, region, st)
+            if self.full_model is None:
+                people = self._run(image_bgr, region, st)
+            else:  # find people with the cheap model, keypoints from the main model's crops around them
+                found = boxes_of(self._run(image_bgr, region, st, self.full_model))
+                crops, scales = self._plan(found, np.zeros(len(found), dtype=int), np.zeros((len(found), 2)),
+                                           region, full) if len(found) else ([], np.zeros(0))
+                people = self._crops(image_bgr, crops, scales, region, st)
             self._since_full = 0
         else:
             people = self._crops(image_bgr, crops, scales, region, st)
@@ -506,8 +521,17 @@ class AdaptivePoseRunner:
                          "person_px": self.person_px,
                          "motion_margin": list(self.motion_margin) if self.motion_margin else None,
                          "mosaic": self.mosaic, "mosaic_gap": self.mosaic_gap,
+                         "full_model": str(self.full_model.path) if self.full_model is not None else None,
                          "new_person_latency_frames": self.new_person_latency_frames}
         return d
+
+
+def _sibling(model: Any, path: Any, imgsz: tuple[int, int]) -> Any:
+    """A PoseModel of ``path`` at ``imgsz`` with ``model``'s thresholds and threads (coarse / full-pass model)."""
+    from occpos.pose.model import PoseModel
+
+    return PoseModel(path, imgsz=imgsz, conf=model.conf, iou=model.iou, keypoint_conf=model.keypoint_conf,
+                     intra_op_threads=model.threads[0], inter_op_threads=model.threads[1], max_det=model.max_det)
 
 
 def maybe_adaptive(model: Any, cfg: Any, roi: Rect | None = None) -> Any:
