@@ -19,7 +19,7 @@ The ROI: the floor area spanned by the annotated tracking-area people (their der
     python scripts/bench_pose.py --step 1 --limit 200 --sizes 1280x960 --roi on --adaptive 5,10
     # the recommended adaptive configuration (config pose.adaptive_*) against the plain runner, whole video:
     python scripts/bench_pose.py --step 1 --sizes 1280x960 --roi on --models yolo11n-pose --adaptive 5 \
-        --runner plain --runner config
+        --runner plain --runner config --runner 'config;full_model=yolo11n-pose-int8'
 
 Adaptive rows (``adapt N``: full ROI pass every N frames, crops around known people in between) report the
 wall-clock time of the runner's call (preprocess + inference + postprocess + merging) in ``pre`` (everything but
@@ -31,9 +31,10 @@ frames, and on the full frames too when a ``full_model`` finds the people there:
 pass itself). ``net kpx``: network input pixels per frame (padding and mosaic
 gaps included), the deterministic cost proxy.
 
-``--runner`` chooses the adaptive runner settings, one row each per N: ``plain`` (the runner's constructor
-defaults), ``config`` (the ``pose.adaptive_*`` defaults of occpos.config) or ``KEY=VALUE;...`` runner keywords
-(e.g. ``person_px=112;motion_margin=8:0.1;mosaic=1``).
+``--runner`` chooses the adaptive runner settings, one row each per N: ``config`` (the ``pose.adaptive_*``
+defaults of occpos.config), ``plain`` (the same with the cheaper-crop options off: the runner before them), each
+with optional ``;KEY=VALUE`` overrides of ``pose.adaptive_KEY`` (e.g. ``config;person_px=112``,
+``config;mosaic=0``, ``config;full_model=yolo11n-pose-int8``, ``plain;motion_margin=8:0.1``).
 
 All configurations run on each frame in turn, so that a varying machine load affects them alike.
 
@@ -142,29 +143,34 @@ def keypoint_distances(ref: list, people: list, min_conf: float = 0.5) -> np.nda
 
 
 def make_runner(spec: str, model, n_full: int, roi, coarse):
-    """An AdaptivePoseRunner: spec 'plain' (constructor defaults), 'config' (pose.adaptive_* defaults of
-    occpos.config, via from_config) or 'KEY=VALUE;...' runner keywords (see --runner)."""
+    """An AdaptivePoseRunner built as ``occpos`` builds it (``from_config``): spec = 'config' (the pose.adaptive_*
+    defaults of occpos.config) or 'plain' (the same with the cheaper-crop options off: person_px 0, no motion
+    margin, no mosaic, no full_model), then ';KEY=VALUE' overrides of ``pose.adaptive_KEY`` (lists as 'a:b')."""
+    from dataclasses import fields
+
+    from occpos.config import PoseConfig
     from occpos.pose.adaptive import AdaptivePoseRunner
 
-    if spec == "config":
-        from occpos.config import PoseConfig
-
-        cfg = PoseConfig()
-        cfg.adaptive, cfg.adaptive_coarse = n_full, []
-        runner = AdaptivePoseRunner.from_config(model, cfg, roi)
-        runner.coarse = coarse
-        return runner
-    out: dict = {}
-    for item in filter(None, "" if spec == "plain" else spec.split(";")):
-        k, v = item.split("=", 1)
-        if k.strip() == "full_model":
-            from occpos.pose.model import PoseModel
-
-            out["full_model"] = PoseModel(v, imgsz=model.imgsz, conf=model.conf, intra_op_threads=model.threads[0])
-            continue
-        out[k.strip()] = (tuple(float(x) for x in v.split(":")) if ":" in v else
-                          bool(int(v)) if k.strip() == "mosaic" else float(v))
-    return AdaptivePoseRunner(model, full_every=n_full, roi=roi, coarse=coarse, **out)
+    base, *items = spec.split(";")
+    cfg = PoseConfig()
+    if base == "plain":
+        cfg.adaptive_person_px, cfg.adaptive_motion_margin, cfg.adaptive_mosaic = 0.0, [], False
+        cfg.adaptive_full_model = ""
+    elif base != "config":
+        raise SystemExit(f"--runner {spec!r}: expected 'plain' or 'config', then ';KEY=VALUE' overrides")
+    types = {f.name: type(getattr(cfg, f.name)) for f in fields(cfg)}
+    for item in filter(None, items):
+        k, v = (t.strip() for t in item.split("=", 1))
+        key = f"adaptive_{k}"
+        if key not in types:
+            raise SystemExit(f"--runner {spec!r}: pose.{key} is not a config key")
+        kind = types[key]
+        setattr(cfg, key, [float(x) for x in v.split(":") if x] if kind is list else bool(int(v)) if kind is bool
+                else kind(v))
+    cfg.adaptive, cfg.adaptive_coarse = n_full, []
+    runner = AdaptivePoseRunner.from_config(model, cfg, roi)
+    runner.coarse = coarse
+    return runner
 
 
 def main() -> None:
@@ -183,7 +189,8 @@ def main() -> None:
     ap.add_argument("--coarse", default="", help="WxH: also adaptive rows with a coarse low-resolution pass of this "
                     "input size on crop frames (pose.adaptive_coarse)")
     ap.add_argument("--runner", action="append", default=None,
-                    help="adaptive runner settings, repeatable: 'plain', 'config' or 'KEY=VALUE;...' (default plain)")
+                    help="adaptive runner settings, repeatable: 'plain' or 'config', then ';KEY=VALUE' overrides of "
+                    "pose.adaptive_KEY (default plain)")
     ap.add_argument("--json", type=Path, default=None, help="also write the rows as JSON here")
     args = ap.parse_args()
 
