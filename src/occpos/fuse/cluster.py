@@ -96,12 +96,11 @@ def cluster_arrays(xy: np.ndarray, cov: np.ndarray, cams: np.ndarray, cluster_di
     comp = _edge_components(n, ei, ej)                       # label = smallest member index
     order = np.argsort(comp, kind="stable")
     sc = comp[order]
-    start = np.flatnonzero(np.r_[True, sc[1:] != sc[:-1]])
-    size = np.diff(np.r_[start, n])
+    bounds = np.concatenate(([0], np.flatnonzero(sc[1:] != sc[:-1]) + 1, [n]))  # component k: bounds[k:k+2]
+    start, size = bounds[:-1], np.diff(bounds)
     # a component whose every pair is an edge (within the cut) ends as one cluster under complete linkage
     edges = np.bincount(comp[ei], minlength=n)[sc[start]]
     simple = edges == size * (size - 1) // 2
-    bounds = np.r_[start, n]
     ol, bl = order.tolist(), bounds.tolist()
     groups: list[list[int]] = [ol[bl[k]:bl[k + 1]] for k in np.flatnonzero(simple).tolist()]
     hard = np.flatnonzero(~simple)
