@@ -58,6 +58,7 @@ _UPRIGHT_SHOULDER_TOL = 0.06  # |z_shoulder / z_eye - r_shoulder / r_eye| above 
 # people, 29 %).
 _HEIGHT_OUTLIER_M = 0.5
 _HEIGHT_OUTLIER_K = 3.0
+_IS_ANKLE, _IS_HEAD, _IS_SHOULDER = (np.isin(np.arange(NUM_KEYPOINTS), g) for g in (ANKLES, EYES_EARS, SHOULDERS))
 
 
 @dataclass
@@ -375,9 +376,10 @@ class PositionEstimator:
         W = conf_w[:, None, None] * _inv2(V)
         gate = np.sqrt(_HEIGHT_OUTLIER_M ** 2 + _HEIGHT_OUTLIER_K ** 2 * np.linalg.eigvalsh(V_pix)[:, -1])  # (n,) m
         keep = np.ones(idx.size, bool)
+        is_ankle = _IS_ANKLE[idx]
         theta = None
         for _ in range(3):
-            if not keep[np.isin(idx, ANKLES)].any() or keep.sum() < 4:
+            if not keep[is_ankle].any() or keep.sum() < 4:
                 return None
             At, Wt = A[keep], W[keep]
             M = np.einsum("nji,njk,nkl->il", At, Wt, At)
@@ -394,10 +396,9 @@ class PositionEstimator:
         X, H = theta[:2], float(theta[2])
         if not (np.isfinite(H) and H > 0):
             return None
-        cam_c = self.camera.center
-        rays = self.camera.rays(kp[idx, :2])
-        z = _height_on_vertical(cam_c, rays, X[None, :] + body.biases[idx])
-        heads, sh = np.isin(idx, EYES_EARS) & keep, np.isin(idx, SHOULDERS) & keep
+        rays = -np.c_[g, np.ones(idx.size)]  # ray directions (down-going rays: d / -d_z), no second undistortion
+        z = _height_on_vertical(self.camera.center, rays, X[None, :] + body.biases[idx])
+        heads, sh = _IS_HEAD[idx] & keep, _IS_SHOULDER[idx] & keep
         if not heads.any() or not sh.any():
             return None
         ratio_meas = float(np.mean(z[sh])) / float(np.mean(z[heads]))
