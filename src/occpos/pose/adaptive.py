@@ -7,8 +7,10 @@ previous frame(s), each box widened by a motion margin, processed at the SAME sc
 (:meth:`PoseModel.full_frame_scale`: the same pixels per person, hence the same small-person accuracy; lower only
 for tall people with ``person_px``), and merges the crops' detections in original pixels with NMS.
 
-Three optional ways to make the crop frames cheaper (all on in the ``pose.adaptive_*`` config defaults; the
-constructor's defaults are the plain runner), measured on the whole PETS video (numbers below):
+Optional ways to make the adaptive runner cheaper (the first three on in the ``pose.adaptive_*`` config defaults;
+the constructor's defaults are the plain runner), measured on the whole PETS video (numbers below; the margin and
+``person_px`` were chosen on frames 0-399 from margins 4-8 px + 0.05-0.1 h and person_px 96-128: tighter margins
+cost re-looks and recall, person_px 96 moved the keypoint median to 1.04 px):
 
 - ``motion_margin``: a person found in two consecutive looks has a velocity (box-centre displacement per frame);
   its crop is centred on the constant-velocity prediction with a tight margin (8 px + 0.1 x box height per side
@@ -18,7 +20,7 @@ constructor's defaults are the plain runner), measured on the whole PETS video (
   scale, so small (far) people keep the full-pass pixels;
 - ``mosaic``: all crops of a frame are packed into ONE network input (:meth:`PoseModel.detect_tiles`,
   :func:`~occpos.pose.letterbox.plan_mosaic`; 32 px of grey between tiles): one inference instead of ~3-4, more
-  input pixels (the gaps) but no per-call overhead.
+  input pixels (the gaps) but no per-call overhead;
 - ``full_model`` (config ``pose.adaptive_full_model``, off by default): the full passes run on a cheaper model
   (``yolo11n-pose-int8``: 0.63x the fp32 inference time at 1280x704, measured interleaved on 40 PETS frames), and
   the people it finds are looked at with the main model in one mosaic of tight crops, so keypoints still come from
@@ -36,9 +38,17 @@ confidence >= 0.5 of matched people), median / 90th percentile:
     + person_px 112                                        125   3.82  93.8 %   0.99 / 2.92
     + person_px 112, mosaic (32 px gaps)                   151   1.06  93.8 %   0.99 / 2.89
 
-Whole pipeline (scripts/bench_pose.py, every frame, decode included, load 2.6-4.3, interleaved): full pass 258.6
-ms/frame, plain N = 5 117.7, config defaults (motion, person_px 128, mosaic) 95.1, the same without mosaic 97.3:
-the mosaic's extra gap pixels (+20 %) cost about what the saved calls gain.
+Whole pipeline (scripts/bench_pose.py --step 1 --roi on --adaptive 5, every frame, video decode included, all rows
+interleaved on each frame, shared 2-core machine at load 0.9-4.1): ms/frame, recall, precision, net kpx/frame,
+kp median / p90 vs the full pass:
+
+    full ROI pass every frame               254.6   91.9 %  92.7 %  901
+    plain N = 5                             108.7   94.3 %  92.6 %  385   0.87 / 2.43
+    config defaults (motion, 128, mosaic)    89.3   93.9 %  92.4 %  319   0.93 / 2.73
+    config + full_model int8                 76.6   94.8 %  91.5 %  352   0.94 / 2.71
+
+(an earlier run at load 2.6-4.3: config 95.1, the same without mosaic 97.3: the mosaic's extra gap pixels (+20 %)
+cost about what the saved calls gain). The new-person delay is unchanged: N - 1 frames.
 
 Detection latency of a NEW person (machine safety: state it plainly): a person who enters the view outside every
 crop is found at the next full pass, at most ``full_every - 1`` frames later, i.e. ``(full_every - 1) / fps``
@@ -50,7 +60,8 @@ Safeguards, each one a full pass on the next frame or a second look in the same 
 - a detection touching a crop side that is not the ROI's own border (the person sticks out of the crop) is looked
   at again in the same frame with a crop around that detection, widened twice as much; still cut -> dropped and a
   full pass is run on the next frame;
-- when the crops would cover more than ``max_crop_fraction`` of the ROI, the full pass is run instead (cheaper);
+- when the crops would cost more network input pixels than ``max_crop_fraction`` of the full pass, the full pass
+  is run instead (cheaper);
 - :meth:`request_full` (e.g. by a tracker that lost a track or is uncertain) forces a full pass on the next call;
 - a person missed in one frame (occlusion) keeps a crop, widened with its age, for ``hold_frames`` frames;
 - optional ``coarse`` model (the same network at a low input size, e.g. 320x256: ~9 ms per frame): run over the ROI
