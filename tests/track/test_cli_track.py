@@ -138,3 +138,29 @@ def test_bad_inputs_and_exit_codes(tmp_path, scene, capsys):
     s = json.loads((out2 / "summary.json").read_text())
     assert "bad.jsonl:10" in s["error"] and s["frames"]["processed"] == 9
     assert max(r["frame"] for r in read_positions(out2 / "positions.csv")) == 8
+
+
+@pytest.mark.parametrize("fmt", ["openpose", "coco"])
+def test_keypoints_from_other_pose_estimators(tmp_path, scene, fmt):
+    """--keypoints also reads an OpenPose JSON folder (BODY_25) and a COCO results JSON: same tracks as the JSONL."""
+    from occpos.pose.formats import write_coco_results, write_openpose_folder
+    from occpos.pose.keypoints import read_keypoints
+
+    cam, kp, _ = scene
+    frames = read_keypoints(kp)
+    fps = 1.0 / (frames[1].time - frames[0].time)
+    if fmt == "openpose":
+        other = tmp_path / "openpose"
+        write_openpose_folder(other, frames)      # no sizes, no times in OpenPose files
+    else:
+        other = tmp_path / "results.json"
+        write_coco_results(other, frames)
+    ref, out = tmp_path / "ref", tmp_path / "out"
+    assert main(["track", "--camera", str(cam), "--keypoints", str(kp), "-o", str(ref), "-q"]) == 0
+    assert main(["track", "--camera", str(cam), "--keypoints", str(other), "-o", str(out), "--fps", str(fps),
+                 "-q"]) == 0
+    a, b = read_positions(ref / "positions.csv"), read_positions(out / "positions.csv")
+    assert len(a) == len(b) > 0
+    assert [(r["frame"], r["track_id"]) for r in a] == [(r["frame"], r["track_id"]) for r in b]
+    assert np.allclose([r["time"] for r in a], [r["time"] for r in b], atol=1e-6)
+    assert np.allclose([(r["x"], r["y"]) for r in a], [(r["x"], r["y"]) for r in b], atol=2e-3)  # 3-decimal px

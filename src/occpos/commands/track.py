@@ -19,8 +19,9 @@ def register(app: typer.Typer) -> None:
                                     "TOML or OpenCV XML/YAML; pixels, metres)."),
         outdir: Path = typer.Option(..., "--output", "-o", help="Output folder (created): positions.csv/.jsonl, "
                                     "summary.json, map.png, annotated.avi."),
-        keypoints: Path = typer.Option(None, "--keypoints", "-k", help="Keypoints JSONL (occpos-keypoints/1, "
-                                       "original pixels) instead of running the pose model."),
+        keypoints: Path = typer.Option(None, "--keypoints", "-k", help="Keypoints instead of running the pose model: "
+                                       "occpos JSONL (occpos-keypoints/1), an OpenPose JSON folder (BODY_25 / "
+                                       "COCO-18) or a COCO results JSON; original pixels; times from --fps."),
         body: Path = typer.Option(None, "--body", help="Body model YAML (ratios of person height, biases in "
                                   "metres, weights); default: the shipped one."),
         config: Path = typer.Option(None, "--config", help="Config YAML (units per parameter: "

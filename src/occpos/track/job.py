@@ -90,10 +90,17 @@ class _Timer:
         self.total[stage] = self.total.get(stage, 0.0) + dt
 
 
-def _keypoint_frames(job: TrackJob, stats: Any) -> Iterator[Any]:
+def _keypoint_frames(job: TrackJob, stats: Any, size: tuple[int, int] | None = None) -> Iterator[Any]:
+    """Frames of ``--keypoints``: occpos JSONL streamed line by line; an OpenPose JSON folder/file or a COCO results
+    JSON (other pose estimators) read by :func:`occpos.pose.formats.load_any_keypoints`, with the camera's image
+    size where the format has none and times = frame / ``--fps`` (frame index as seconds without it)."""
+    from occpos.pose.formats import detect_format, load_any_keypoints
     from occpos.pose.keypoints import iter_keypoints
 
-    yield from iter_keypoints(job.keypoints, stats=stats)
+    if detect_format(job.keypoints) == "occpos-jsonl":
+        yield from iter_keypoints(job.keypoints, stats=stats)
+        return
+    yield from load_any_keypoints(job.keypoints, size=size, fps=job.fps)
 
 
 def run_track(job: TrackJob) -> dict:
@@ -121,7 +128,8 @@ def run_track(job: TrackJob) -> dict:
     if job.max_frames is not None and job.max_frames < 1:
         raise InputError(f"--max-frames: expected a positive number of frames, got {job.max_frames}")
     if job.source is None and job.keypoints is None:
-        raise InputError("give a SOURCE (video, folder, webcam, rtsp:// URL) or --keypoints KP.jsonl")
+        raise InputError("give a SOURCE (video, folder, webcam, rtsp:// URL) or --keypoints KP.jsonl "
+                         "(or an OpenPose JSON folder / COCO results JSON)")
     camera = Camera.load(job.camera)
     if not camera.has_pose:
         raise InputError(f"{job.camera}: camera has no extrinsics (rvec/tvec); run 'occpos calibrate extrinsics'")
@@ -135,8 +143,8 @@ def run_track(job: TrackJob) -> dict:
         from occpos.viz.floor_map import load_landmarks
 
         landmarks = load_landmarks(job.landmarks)
-    if job.keypoints is not None and not Path(job.keypoints).is_file():
-        raise InputError(f"{job.keypoints}: keypoints file not found")
+    if job.keypoints is not None and not Path(job.keypoints).exists():
+        raise InputError(f"{job.keypoints}: keypoints file or folder not found")
 
     # ---------------------------------------------------------------- inputs
     from occpos.pose.keypoints import KeypointsWriter, ReadStats
@@ -164,7 +172,7 @@ def run_track(job: TrackJob) -> dict:
         pose = maybe_adaptive(pose, pose_cfg)
     total = job.max_frames
     n_avail = source.frame_count if (source is not None and job.keypoints is None) else None
-    if job.keypoints is not None:
+    if job.keypoints is not None and Path(job.keypoints).is_file() and Path(job.keypoints).suffix == ".jsonl":
         with open(job.keypoints, "rb") as fh:  # progress total: one line per frame (cheap next to parsing)
             n_avail = sum(1 for line in fh if line.strip())
     if n_avail:
@@ -197,7 +205,7 @@ def run_track(job: TrackJob) -> dict:
     t_loop = _time.perf_counter()
     try:
         with Progress("tracking", total=total, unit="frames", enabled=job.progress) as bar:
-            frame_iter = _frames(job, source, kp_stats)
+            frame_iter = _frames(job, source, kp_stats, tuple(camera.image_size))
             while True:
                 t0 = _time.perf_counter()
                 item = next(frame_iter, None)
@@ -338,7 +346,7 @@ def _pose_roi(cfg: Any, camera: Any) -> tuple[int, int, int, int] | None:
     return None
 
 
-def _frames(job: TrackJob, source: Any, kp_stats: Any) -> Iterator[tuple]:
+def _frames(job: TrackJob, source: Any, kp_stats: Any, size: tuple[int, int] | None = None) -> Iterator[tuple]:
     """Yield (FrameKeypoints | None, image | None, index, time).
 
     Keypoints mode: the file's frames; with a SOURCE as well, the video frame of the same index is attached (for
@@ -350,7 +358,7 @@ def _frames(job: TrackJob, source: Any, kp_stats: Any) -> Iterator[tuple]:
         return
     frames = iter(source) if source is not None else None
     cur = None
-    for fk in _keypoint_frames(job, kp_stats):
+    for fk in _keypoint_frames(job, kp_stats, size):
         image = None
         if frames is not None:
             while cur is None or cur.index < fk.frame:
