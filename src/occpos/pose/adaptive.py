@@ -47,8 +47,11 @@ kp median / p90 vs the full pass:
     config defaults (motion, 128, mosaic)    89.3   93.9 %  92.4 %  319   0.93 / 2.73
     config + full_model int8                 76.6   94.8 %  91.5 %  352   0.94 / 2.71
 
-(an earlier run at load 2.6-4.3: config 95.1, the same without mosaic 97.3: the mosaic's extra gap pixels (+20 %)
-cost about what the saved calls gain). The new-person delay is unchanged: N - 1 frames.
+A quieter run (load 1.6-1.9; full pass 174.1 ms, 149 on an idle machine): config N = 5 66.5 ms (15.0 frames/s),
++ int8 full_model 62.6 (16.0), config with person_px 112 63.3 (15.8; recall 94.0 %, precision 92.7 %, kp
+0.99 / 2.91); N = 4 (new-person delay 3 frames): config 73.1, + int8 67.6, person_px 112 70.3. An earlier run at
+load 2.6-4.3: config 95.1, the same without mosaic 97.3: the mosaic's extra gap pixels (+20 %) cost about what the
+saved calls gain. The new-person delay is unchanged: N - 1 frames.
 
 Detection latency of a NEW person (machine safety: state it plainly): a person who enters the view outside every
 crop is found at the next full pass, at most ``full_every - 1`` frames later, i.e. ``(full_every - 1) / fps``
