@@ -111,6 +111,26 @@ def test_cli_fit_with_truth_and_frame_range(tmp_path, thesis_camera, capsys):
     assert meta["frames"] == 64 and meta["frame_range"] == "0:64"
 
 
+def test_cli_fit_from_an_openpose_folder_equals_the_jsonl_fit(tmp_path, thesis_camera):
+    """body fit reads other pose estimators' keypoints (OpenPose BODY_25 folder): the same fit as from JSONL."""
+    from occpos.pose.formats import write_openpose_folder
+
+    frames, truth = _recording(thesis_camera, _true_body(), per_landmark=8)
+    cam_path, kp_path = _write_inputs(tmp_path, thesis_camera, frames)
+    write_openpose_folder(tmp_path / "openpose", frames)
+    lines = ["frame,id,x,y"] + [f"{f},7,{xy[0, 0]},{xy[0, 1]}" for f, (_, xy, _) in sorted(truth.frames.items())]
+    (tmp_path / "truth.csv").write_text("\n".join(lines) + "\n")
+    fits = []
+    for src in (kp_path, tmp_path / "openpose"):
+        out = tmp_path / f"body_{src.name}.yaml"
+        assert main(["body", "fit", "--camera", str(cam_path), "--keypoints", str(src), "--truth",
+                     str(tmp_path / "truth.csv"), "-o", str(out), "--fps", "10"]) == 0
+        fits.append(BodyModel.load(out))
+    np.testing.assert_allclose(fits[0].ratios, fits[1].ratios, atol=1e-4)
+    np.testing.assert_allclose(fits[0].biases, fits[1].biases, atol=1e-3)
+    assert fits[0].meta["frames"] == fits[1].meta["frames"] > 0
+
+
 @pytest.mark.parametrize("text, match", [
     ("frame,id,x\n0,1,2\n", "header must start with 'frame,id,x,y'"),
     ("frame,id,x,y\n0,1,2.0,abc\n", r":2: y: expected a number"),

@@ -13,7 +13,10 @@ body_app = typer.Typer(help="Body model: per-keypoint height ratios, biases (m),
 @body_app.command("fit")
 def fit(
     camera: Path = typer.Option(..., "--camera", help="Camera file of the recording (pixels, metres)."),
-    keypoints: Path = typer.Option(..., "--keypoints", help="Keypoints JSONL of the recording (pixels)."),
+    keypoints: Path = typer.Option(..., "--keypoints", help="Keypoints of the recording (pixels): occpos JSONL, "
+                                   "an OpenPose JSON folder or a COCO results JSON."),
+    fps: float = typer.Option(None, "--fps", help="Frame rate in frames/s for keypoint formats without times "
+                              "(OpenPose, COCO); frames are matched by index either way."),
     output: Path = typer.Option(..., "-o", "--output", help="Body model YAML to write."),
     landmarks: Path = typer.Option(None, "--landmarks", help="LANDMARKS.csv: id,x,y[,z] in metres "
                                    "(with --visits)."),
@@ -44,7 +47,7 @@ def fit(
     from occpos.estimate.body import BodyModel
     from occpos.estimate.estimator import PositionEstimator
     from occpos.estimate.fit import associate, fit_recording, parse_frames, read_truth, read_visits
-    from occpos.pose.keypoints import iter_keypoints
+    from occpos.pose.formats import iter_any_keypoints
     from occpos.progress import Progress
 
     if (truth is None) == (visits is None):
@@ -65,7 +68,7 @@ def fit(
 
     def frames_checked():
         nonlocal first
-        for fk in iter_keypoints(keypoints):
+        for fk in iter_any_keypoints(keypoints, size=tuple(cam.image_size), fps=fps):
             if first:
                 cam.check_size((fk.width, fk.height), source=f"keypoints in {keypoints}")
                 first = False

@@ -35,7 +35,7 @@ import math
 import os
 import re
 import tempfile
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -513,3 +513,16 @@ def load_any_keypoints(path: str | Path, *, size: tuple[int, int] | None = None,
         _check_pixels(frames, p)
         return frames
     return read_coco_results(path, images=images, size=size, fps=fps, visibility=visibility, on_error=on_error)
+
+
+def iter_any_keypoints(path: str | Path, *, size: tuple[int, int] | None = None, fps: float | None = None,
+                       stats: Any = None) -> Iterator[FrameKeypoints]:
+    """Frames of any supported keypoints input, occpos JSONL streamed line by line (``stats``: its
+    :class:`~occpos.pose.keypoints.ReadStats`), the other formats read by :func:`load_any_keypoints` with ``size``
+    (w, h) pixels where they have none and times = frame / ``fps`` s."""
+    from occpos.pose.keypoints import iter_keypoints
+
+    if detect_format(path) == "occpos-jsonl":
+        yield from iter_keypoints(path, stats=stats)
+        return
+    yield from load_any_keypoints(path, size=size, fps=fps)

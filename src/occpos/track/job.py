@@ -91,16 +91,11 @@ class _Timer:
 
 
 def _keypoint_frames(job: TrackJob, stats: Any, size: tuple[int, int] | None = None) -> Iterator[Any]:
-    """Frames of ``--keypoints``: occpos JSONL streamed line by line; an OpenPose JSON folder/file or a COCO results
-    JSON (other pose estimators) read by :func:`occpos.pose.formats.load_any_keypoints`, with the camera's image
-    size where the format has none and times = frame / ``--fps`` (frame index as seconds without it)."""
-    from occpos.pose.formats import detect_format, load_any_keypoints
-    from occpos.pose.keypoints import iter_keypoints
+    """Frames of ``--keypoints``: occpos JSONL (streamed), an OpenPose JSON folder/file or a COCO results JSON
+    (other pose estimators), with the camera's image size where the format has none and times = frame / --fps."""
+    from occpos.pose.formats import iter_any_keypoints
 
-    if detect_format(job.keypoints) == "occpos-jsonl":
-        yield from iter_keypoints(job.keypoints, stats=stats)
-        return
-    yield from load_any_keypoints(job.keypoints, size=size, fps=job.fps)
+    yield from iter_any_keypoints(job.keypoints, size=size, fps=job.fps, stats=stats)
 
 
 def run_track(job: TrackJob) -> dict:
