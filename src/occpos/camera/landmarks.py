@@ -8,12 +8,12 @@ Every problem raises :class:`InputError` naming the file and line.
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from occpos.csvio import read_csv_lines
 from occpos.errors import InputError
 
 
@@ -34,12 +34,7 @@ def _read_table(path: str | Path, required: tuple[str, ...], optional: tuple[str
                 defaults: tuple[float, ...] = (), id_aliases: tuple[str, ...] = ()) -> Table:
     """``id_aliases``: other accepted names of the first (id) column, e.g. ``name``."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: file not found")
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read as UTF-8 text ({exc})") from None
+    lines_read = read_csv_lines(path)
     cols = ("id", *required, *optional)
     expect = ",".join(("id", *required)) + "".join(f"[,{c}]" for c in optional)
     header: list[str] | None = None
@@ -47,17 +42,14 @@ def _read_table(path: str | Path, required: tuple[str, ...], optional: tuple[str
     vals: list[list[float]] = []
     lines: list[int] = []
     seen: dict[str, int] = {}
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        if not line.strip() or line.lstrip().startswith("#"):
-            continue
-        row = [c.strip() for c in next(csv.reader([line]))]
+    for lineno, row, line in lines_read:
         if header is None:
             header = [c.lower() for c in row]
             if header and header[0] in id_aliases:
                 header[0] = "id"
             if header[: len(cols) - len(optional)] != list(cols[: len(cols) - len(optional)]) or \
                     any(h not in cols for h in header) or len(set(header)) != len(header):
-                raise InputError(f"{path}:{lineno}: header must be '{expect}', got '{line.strip()}'")
+                raise InputError(f"{path}:{lineno}: header must be '{expect}', got '{line}'")
             continue
         if len(row) != len(header):
             raise InputError(f"{path}:{lineno}: expected {len(header)} columns ({','.join(header)}), "

@@ -19,7 +19,6 @@ wrists keep weight 0). With ``fit_ratios=False`` only the biases are fitted (eq.
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -30,6 +29,7 @@ import numpy as np
 
 from occpos.camera.model import Camera
 from occpos.config import EstimateConfig, HeightConfig
+from occpos.csvio import read_csv_lines
 from occpos.errors import CalibrationError, InputError
 from occpos.estimate.body import EYES_EARS, BodyModel
 from occpos.estimate.estimator import PositionEstimator
@@ -53,22 +53,14 @@ class Truth:
 
 
 def _read_csv_rows(path: Path, required: tuple[str, ...]) -> Iterable[tuple[int, dict[str, str]]]:
-    if not path.is_file():
-        raise InputError(f"{path}: file not found")
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read as UTF-8 text ({exc})") from None
-    lines = [(n, ln) for n, ln in enumerate(text.splitlines(), start=1)
-             if ln.strip() and not ln.lstrip().startswith("#")]
+    lines = read_csv_lines(path)
     if not lines:
         raise InputError(f"{path}: empty file (expected a header '{','.join(required)}')")
-    hn, head = lines[0]
-    header = [c.strip().lower() for c in next(csv.reader([head]))]
+    hn, head, head_line = lines[0]
+    header = [c.lower() for c in head]
     if header[: len(required)] != list(required):
-        raise InputError(f"{path}:{hn}: header must start with '{','.join(required)}', got '{head.strip()}'")
-    for n, ln in lines[1:]:
-        row = [c.strip() for c in next(csv.reader([ln]))]
+        raise InputError(f"{path}:{hn}: header must start with '{','.join(required)}', got '{head_line}'")
+    for n, row, _ in lines[1:]:
         if len(row) != len(header):
             raise InputError(f"{path}:{n}: expected {len(header)} columns ({','.join(header)}), got {len(row)}")
         yield n, dict(zip(header, row, strict=True))
