@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from occpos.atomic import write_text_atomic
 from occpos.camera.board import DEFAULT_SUBPIX_HALF, Board, board_edge_width, detect_corners, to_gray
 from occpos.camera.model import Camera
 from occpos.errors import CalibrationError, InputError, SourceError
@@ -430,11 +431,7 @@ def plain(obj: Any) -> Any:
 
 def write_json(path: Path, data: Any) -> None:
     """Write JSON atomically (temp + rename); numpy values become plain numbers/lists, NaN becomes null."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(plain(data), indent=2, allow_nan=False, default=str) + "\n")
-    tmp.replace(path)
+    write_text_atomic(path, json.dumps(plain(data), indent=2, allow_nan=False, default=str) + "\n")
 
 
 def _debug_name(label: str, used: set[str]) -> str:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from occpos.atomic import write_text_atomic
 from occpos.csvio import read_csv_lines
 from occpos.errors import InputError
 
@@ -100,9 +101,5 @@ def read_points(path: str | Path) -> Table:
 
 def write_points(path: str | Path, ids: list[str], uv: np.ndarray) -> None:
     """Write ``id,u,v`` (pixels, 3 decimals) atomically (temp + rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
     rows = ["id,u,v"] + [f"{i},{u:.3f},{v:.3f}" for i, (u, v) in zip(ids, np.asarray(uv, float), strict=True)]
-    tmp.write_text("\n".join(rows) + "\n")
-    tmp.replace(path)
+    write_text_atomic(path, "\n".join(rows) + "\n")

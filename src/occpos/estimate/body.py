@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from occpos.atomic import write_text_atomic
 from occpos.errors import InputError
 from occpos.pose.schema import COCO17, INDEX, NUM_KEYPOINTS
 
@@ -186,9 +187,7 @@ class BodyModel:
             import yaml
 
             text += yaml.safe_dump({"fit": d["fit"]}, sort_keys=False, width=110)
-        tmp = path.with_name(f".{path.name}.tmp")
-        tmp.write_text(text)
-        tmp.replace(path)
+        write_text_atomic(path, text)
 
 
 def _number(value: Any, where: str, lo: float, hi: float) -> float:

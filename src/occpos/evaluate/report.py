@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from occpos.atomic import write_text_atomic
+
 
 def _clean(obj: Any) -> Any:
     if isinstance(obj, dict):
@@ -27,15 +29,8 @@ def _clean(obj: Any) -> Any:
     return obj
 
 
-def _write(path: Path, text: str) -> Path:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
-    return path
-
-
 def write_json(obj: Any, path: Path) -> Path:
-    return _write(path, json.dumps(_clean(obj), indent=2) + "\n")
+    return write_text_atomic(path, json.dumps(_clean(obj), indent=2) + "\n")
 
 
 def _f(v: float, nd: int = 3) -> str:
@@ -67,7 +62,7 @@ def write_landmark_report(res: dict, outdir: Path, meta: dict) -> list[Path]:
         md.append("")
     md.append("![landmarks](landmarks.png)")
     return [write_json({**res, "meta": meta}, outdir / "landmarks.json"),
-            _write(outdir / "landmarks.md", "\n".join(md) + "\n"),
+            write_text_atomic(outdir / "landmarks.md", "\n".join(md) + "\n"),
             plot_landmarks(res, outdir / "landmarks.png")]
 
 
@@ -99,7 +94,7 @@ def write_trajectory_report(res: dict, outdir: Path, meta: dict) -> list[Path]:
                   f"{_f(v['mean_error'])} | {_f(v['p90_error'])} | {_f(v['max_error'])} |")
     md += ["", "![trajectories](trajectories.png)", "", "![error over time](error_over_time.png)"]
     md += [f"\n![line walk {w['id']}](line_walk_{w['id']}.png)" for w in walks]
-    files.append(_write(outdir / "trajectory.md", "\n".join(md) + "\n"))
+    files.append(write_text_atomic(outdir / "trajectory.md", "\n".join(md) + "\n"))
     files.append(write_json({**res, "meta": meta, "line_walks": [w["id"] for w in walks]},
                             outdir / "trajectory.json"))
     return files

@@ -16,7 +16,6 @@ import heapq
 import json
 import logging
 import math
-import os
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -24,6 +23,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from occpos.atomic import write_text_atomic
 from occpos.camera.model import Camera
 from occpos.errors import InputError, SourceError
 from occpos.fuse.engine import FusedFrame, FusionEngine
@@ -36,9 +36,7 @@ _LOG_FIRST_ERRORS = 10   # malformed messages logged one by one, then every 100t
 
 
 def write_json_atomic(path: Path, obj: Any) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=2, sort_keys=True, default=_default) + "\n")
-    os.replace(tmp, path)
+    write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=True, default=_default) + "\n")
 
 
 def _default(o: Any) -> Any:

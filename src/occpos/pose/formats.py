@@ -32,15 +32,14 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
-import tempfile
 from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from occpos.atomic import write_text_atomic
 from occpos.errors import InputError
 from occpos.pose.keypoints import FrameKeypoints, Person, ReadStats, read_keypoints
 from occpos.pose.schema import COCO17, INDEX, NUM_KEYPOINTS
@@ -150,19 +149,6 @@ def _bbox_from_keypoints(kp: np.ndarray) -> np.ndarray | None:
     return np.array([seen[:, 0].min(), seen[:, 1].min(), seen[:, 0].max(), seen[:, 1].max()])
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    """Write a whole file via a temporary file + rename (an interrupted run never leaves half a file)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _load_json(path: Path) -> Any:
     try:
         text = path.read_text(encoding="utf-8")
@@ -269,7 +255,7 @@ def write_openpose_folder(folder: str | Path, frames: Iterable[FrameKeypoints], 
                    "pose_keypoints_3d": [], "face_keypoints_3d": [], "hand_left_keypoints_3d": [],
                    "hand_right_keypoints_3d": []} for p, k in zip(fr.people, kp, strict=True)]
         path = folder / f"{prefix}_{int(fr.frame):012d}_keypoints.json"
-        _atomic_write_text(path, json.dumps({"version": 1.3, "people": people}))
+        write_text_atomic(path, json.dumps({"version": 1.3, "people": people}))
         paths.append(path)
     return paths
 
@@ -460,7 +446,7 @@ def write_coco_results(path: str | Path, frames: Iterable[FrameKeypoints],
             if isinstance(p.extra.get("track"), int):
                 entry["track_id"] = p.extra["track"]
             out.append(entry)
-    _atomic_write_text(Path(path), json.dumps(out, separators=(",", ":")))
+    write_text_atomic(Path(path), json.dumps(out, separators=(",", ":")))
     return len(out)
 
 

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from occpos.atomic import write_text_atomic
 from occpos.camera.model import Camera
 from occpos.pose.keypoints import FrameKeypoints, Person
 from occpos.simulate.body import Body, default_ratios
@@ -263,12 +264,6 @@ def _scene_copy(sc: Scene, seed: int) -> dict[str, Any]:
     return d
 
 
-def _write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
-
-
 def write_result(result: SimResult, outdir: str | Path) -> list[Path]:
     """Write OUTDIR/<camera>.jsonl + <camera>.yaml, truth.csv, visits.csv / landmarks.csv (if any), scene.yaml."""
     import yaml
@@ -288,17 +283,17 @@ def write_result(result: SimResult, outdir: str | Path) -> list[Path]:
     lines = ["frame,id,x,y,time,z,height"]
     lines += [f"{r['frame']},{r['id']},{r['x']:.6f},{r['y']:.6f},{r['time']:.6f},{r['z']:.3f},{r['height']:.4f}"
               for r in result.truth]
-    _write_text(outdir / "truth.csv", "\n".join(lines) + "\n")
+    write_text_atomic(outdir / "truth.csv", "\n".join(lines) + "\n")
     written.append(outdir / "truth.csv")
     if result.visits:
         lines = ["landmark,start_frame,end_frame,id"]
         lines += [f"{v['landmark']},{v['start_frame']},{v['end_frame']},{v['id']}" for v in result.visits]
-        _write_text(outdir / "visits.csv", "\n".join(lines) + "\n")
+        write_text_atomic(outdir / "visits.csv", "\n".join(lines) + "\n")
         written.append(outdir / "visits.csv")
     if result.landmarks:
         lines = ["id,x,y"] + [f"{k},{v[0]:.4f},{v[1]:.4f}" for k, v in result.landmarks.items()]
-        _write_text(outdir / "landmarks.csv", "\n".join(lines) + "\n")
+        write_text_atomic(outdir / "landmarks.csv", "\n".join(lines) + "\n")
         written.append(outdir / "landmarks.csv")
-    _write_text(outdir / "scene.yaml", yaml.safe_dump(_scene_copy(result.scene, result.seed), sort_keys=False))
+    write_text_atomic(outdir / "scene.yaml", yaml.safe_dump(_scene_copy(result.scene, result.seed), sort_keys=False))
     written.append(outdir / "scene.yaml")
     return written

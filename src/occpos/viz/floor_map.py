@@ -6,7 +6,6 @@ border (back-projected onto z = 0, cut at ``max_range`` metres where the border 
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -14,6 +13,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from occpos.atomic import write_bytes_atomic
 from occpos.errors import InputError
 from occpos.viz.overlay import track_colour
 
@@ -145,9 +145,7 @@ def write_png(path: str | Path, img: np.ndarray) -> Path:
     ok, buf = cv2.imencode(".png", img)
     if not ok:
         raise InputError(f"{path}: cannot encode the PNG")
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(buf.tobytes())
-    os.replace(tmp, path)
+    write_bytes_atomic(path, buf.tobytes())
     return path
 
 
