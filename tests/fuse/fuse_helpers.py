@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import socket
 
-import cv2
 import numpy as np
 
 from occpos.camera.model import Camera
 from occpos.estimate.records import PersonEstimate
+from testkit import look_at_camera
 
 USER, PASSWORD = "occpos", "s3cret-pass"  # credentials of the test broker with a password file
 
@@ -33,15 +33,8 @@ def make_estimate(xy, camera="c1", sigma=0.1, frame=0, time=0.0, **kw) -> Person
 
 
 def look_at(center, target, name) -> Camera:
-    center = np.asarray(center, float)
-    fwd = np.asarray(target, float) - center
-    fwd /= np.linalg.norm(fwd)
-    right = np.cross(fwd, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
-    down = np.cross(fwd, right)
-    R = np.stack([right, down, fwd])
-    return Camera(name=name, image_size=(1920, 1080), K=K_HD, dist=np.zeros(5),
-                  rvec=cv2.Rodrigues(R)[0].ravel(), tvec=-R @ center)
+    """An undistorted 1920x1080 camera (K_HD) at ``center`` looking at ``target`` (m)."""
+    return look_at_camera(center, target, K=K_HD, dist=np.zeros(5), name=name)
 
 
 def ring_cameras(n: int, radius: float = 8.0, height: float = 3.0) -> list[Camera]:
