@@ -314,12 +314,6 @@ class Tracker:
                 out[p] = fresh[best[p]].height
         return out
 
-    def height_hints(self, keypoints: np.ndarray, default: tuple[float, float]) -> list[tuple[float, float]]:
-        """(P, 17, 3) keypoints -> per person (height, sigma) m: :meth:`height_hint_filters`' track height, else
-        ``default``."""
-        return [default if h is None else (float(h.height), float(h.sigma))
-                for h in self.height_hint_filters(keypoints)]
-
     def _confirm(self, t: Track) -> None:
         t.track_id = self._next_id
         self._next_id += 1
