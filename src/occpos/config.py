@@ -114,6 +114,11 @@ class TrackConfig:
                                 "tracker (errors the per-frame covariance misses: pose-model keypoint bias, body "
                                 "shape; the thesis measured 8 cm on real footage)")
     max_coast: float = p(2.0, "s", "a lost track is predicted (coasts) this long, then deleted")
+    confirmed_first: bool = p(False, "-", "confirmed tracks take the high-score detections before tentative ones "
+                              "(ByteTrack's order; measured neutral on PETS frames 0-399, see docs/multicamera.md)")
+    weak_sigma: float = p(0.0, "m", "detections whose major-axis standard deviation exceeds this go to the second "
+                          "(confirmed-only, no birth) pass with the low-score ones, so a track takes a precise "
+                          "detection over a vague one near it; 0 = off (the fused tracker uses fuse.anchor_sigma)")
     standing_speed: float = p(0.15, "m/s", "below this speed a track is 'standing'")
     smooth: bool = p(False, "-", "run the RTS smoother over each track after the run (offline)")
 
@@ -140,6 +145,10 @@ class FuseConfig:
                              "cameras then merge)")
     reattach: bool = p(True, "-", "join single-camera clusters to the multi-camera cluster whose fused "
                        "estimate they agree with (complete linkage leaves such orphans)")
+    anchor_sigma: float = p(0.3, "m", "estimates whose major-axis standard deviation exceeds this are 'weak' "
+                            "(not localised along the viewing ray): clustered after the others, joining the "
+                            "cluster they agree with (bench scene, measured: 98 % of the estimates with sd <= "
+                            "0.3 m lie within 0.5 m of the person, 28 % of those above; 0 = one-stage clustering)")
     negative_evidence: bool = p(True, "-", "drop a single-camera cluster that other cameras have in view, large "
                                 "and (as far as known) unoccluded but see nobody near, when another camera's "
                                 "person is close enough to explain it (needs camera files; fuse/visibility.py)")
@@ -158,6 +167,9 @@ class FuseConfig:
                                "cluster counts as seeing someone there")
     negative_explain: float = p(3.0, "m", "negative evidence: a suspect is dropped only when a kept cluster with "
                                 "another camera's estimate lies this close (0 = drop unexplained suspects too)")
+    negative_weak_existence: float = p(0.15, "-", "negative evidence: a weak (anchor_sigma) suspect is dropped "
+                                       "even unexplained when its miss probability is below this (0.15: two clear "
+                                       "views see nobody; one view is 0.34; 0 = off)")
     sync_reference: str = p("frame", "-", "Algorithm 1 row 20: 'frame' centres the next window one frame after "
                             "the group's mean time; 'seed' = max(times) + window as printed in seed 000")
 
