@@ -266,3 +266,58 @@ def test_measured_but_not_yet_known_height_is_used_for_reestimates():
         rows = tr.step(k, k * DT, [make_estimate([1.0, 1.0], height=1.75, height_measurement=1.90)], reestimate=re)
     assert calls and all(h > 1.85 and s < cfg.height.default_sigma for h, s in calls)
     assert rows[0].height > 1.85 and not rows[0].height_known
+
+
+def _turning_walker(tracker, frames=15):
+    """A person walking +x at 1 m/s for ``frames`` frames (precise detections): the track is confirmed."""
+    for i in range(frames):
+        tracker.step(i, i * DT, [make_estimate([0.1 * i, 0.0], sigma=0.03)])
+    return frames
+
+
+def _turn_with_a_vague_detection(tracker):
+    """The frame of the bench scene's duplicate track (4 fused cameras, t = 13.2 s): the person turns, so their
+    precise detection lies 0.35 m off the prediction (~2.7 sigma), while a vague detection (a long viewing ray:
+    sd 0.03 x 1.9 m) of someone else lies on that side, nearer in Mahalanobis terms only because it is vague."""
+    i = _turning_walker(tracker)
+    pred = np.array([0.1 * i, 0.0])
+    precise = make_estimate(pred + [-0.10, 0.335], sigma=0.03)
+    c, s = np.cos(np.pi / 3), np.sin(np.pi / 3)
+    R = np.array([[c, -s], [s, c]])
+    vague = make_estimate(pred + [0.25, 0.45], sigma=0.03)
+    vague.cov = R @ np.diag([1.9 ** 2, 0.03 ** 2]) @ R.T
+    tracker.step(i, i * DT, [precise, vague])
+    return tracker.last_assignment
+
+
+def test_vague_detection_does_not_take_a_track_from_its_precise_detection():
+    old = _turn_with_a_vague_detection(make_tracker(image_cost_weight=0.0))
+    assert old[1] == 1 and old[0] == 0  # weak_sigma off: the track takes the vague one, the person a new track
+    tr = make_tracker(image_cost_weight=0.0, weak_sigma=0.3)
+    new = _turn_with_a_vague_detection(tr)
+    assert new[0] == 1                   # the confirmed track keeps its person
+    assert 1 not in new                  # the vague detection starts no track
+    assert len(tr.tracks) == 1
+
+
+def test_vague_detection_still_updates_a_track_that_has_no_precise_one():
+    tr = make_tracker(image_cost_weight=0.0, weak_sigma=0.3)
+    i = _turning_walker(tr)
+    vague = make_estimate([0.1 * i, 0.05], sigma=0.03)
+    vague.cov = np.diag([1.9 ** 2, 0.03 ** 2])
+    rows = tr.step(i, i * DT, [vague])
+    assert len(rows) == 1 and not rows[0].predicted and tr.last_assignment == {0: 1}
+
+
+def test_confirmed_first_keeps_the_established_track():
+    """A detection between a confirmed track and a nearer tentative one: with ``confirmed_first`` the confirmed
+    track takes it (ByteTrack's order), otherwise the Hungarian gives it to the tentative one."""
+    def play(**kw):
+        tr = make_tracker(image_cost_weight=0.0, birth_hits=3, **kw)
+        for i in range(10):
+            tr.step(i, i * DT, [make_estimate([0.0, 0.0], sigma=0.03)])
+        tr.step(10, 1.0, [make_estimate([0.0, 0.0], sigma=0.03), make_estimate([0.45, 0.0], sigma=0.03)])
+        tr.step(11, 1.1, [make_estimate([0.32, 0.0], sigma=0.03)])
+        return tr.last_assignment
+    assert play()[0] == 0                       # taken by the tentative track (id 0)
+    assert play(confirmed_first=True)[0] == 1   # taken by the confirmed track 1

@@ -45,6 +45,16 @@ def mahalanobis2(pred_xy: np.ndarray, pred_cov: np.ndarray, meas_xy: np.ndarray,
     return (d * y0 * y0 - (b + c) * y0 * y1 + a * y1 * y1) / (a * d - b * c)
 
 
+def weak_detections(cov: np.ndarray, sigma: float) -> np.ndarray:
+    """(N, 2, 2) m^2 covariances -> (N,) bool: the major-axis standard deviation exceeds ``sigma`` m (an estimate
+    along a long viewing ray, not localised along it); ``sigma`` <= 0: none is weak."""
+    if sigma <= 0 or len(cov) == 0:
+        return np.zeros(len(cov), bool)
+    a, b, c = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
+    major = 0.5 * (a + c) + np.sqrt(0.25 * (a - c) ** 2 + b * b)                  # largest eigenvalue, m^2
+    return major > sigma ** 2
+
+
 def oks(track_kps: np.ndarray, det_kps: np.ndarray) -> np.ndarray:
     """(T, 17, 3) and (D, 17, 3) keypoints (u, v, conf) pixels -> (T, D) OKS in [0, 1].
 

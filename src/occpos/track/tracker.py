@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from occpos.estimate.records import PersonEstimate
-from occpos.track.association import assign, gated_cost, keypoint_box_iou, mahalanobis2, oks
+from occpos.track.association import assign, gated_cost, keypoint_box_iou, mahalanobis2, oks, weak_detections
 from occpos.track.kalman import KalmanBank
 
 # re-estimate callback: (detection index, height m, height sigma m) -> new estimate or None (keep the old)
@@ -217,8 +217,26 @@ class Tracker:
         high_score = getattr(cfg, "high_score", 0.25)
         high = [i for i, e in enumerate(estimates) if e.score >= high_score]
         low = [i for i, e in enumerate(estimates) if cfg.low_score <= e.score < high_score]
+        if cfg.weak_sigma > 0 and n:
+            # vague detections (long viewing rays) wait for the second pass: a track takes a precise detection
+            # over a vague one that is nearer in Mahalanobis terms only because it is vague, and they start no
+            # tracks (bench scene, 4 fused cameras: a vague single-camera detection took a turning person's
+            # track, whose precise detection 0.36 m away then started a duplicate track)
+            wk = weak_detections(meas_cov - floor2 * np.eye(2), cfg.weak_sigma)
+            low = sorted(low + [i for i in high if wk[i]])
+            high = [i for i in high if not wk[i]]
         tracks = self.tracks
-        matches = self._match(np.arange(len(tracks)), high, meas_xy, meas_cov, estimates, prev_frame)
+        if cfg.confirmed_first:
+            # ByteTrack's order: confirmed tracks take the high-score detections first, tentative tracks get the
+            # rest (a duplicate tentative track cannot take an established track's person)
+            conf = np.array([k for k, t in enumerate(tracks) if t.confirmed], int)
+            matches = self._match(conf, high, meas_xy, meas_cov, estimates, prev_frame)
+            taken = {d for _, d in matches}
+            tent = np.array([k for k, t in enumerate(tracks) if not t.confirmed], int)
+            matches += self._match(tent, [d for d in high if d not in taken], meas_xy, meas_cov, estimates,
+                                   prev_frame)
+        else:
+            matches = self._match(np.arange(len(tracks)), high, meas_xy, meas_cov, estimates, prev_frame)
         matched_tracks = {k for k, _ in matches}
         rest = np.array([k for k, t in enumerate(tracks) if k not in matched_tracks and t.confirmed], int)
         matches += self._match(rest, low, meas_xy, meas_cov, estimates, prev_frame)
