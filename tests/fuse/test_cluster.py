@@ -99,3 +99,57 @@ def test_sparse_clustering_equals_dense_complete_linkage():
         labels = fcluster(linkage(squareform(dense, checks=False), "complete"), t=3.0, criterion="distance")
         ref = sorted(sorted(np.flatnonzero(labels == k).tolist()) for k in np.unique(labels))
         assert sorted(sorted(g) for g in groups) == ref
+
+
+# one window of the bench scene (scripts/bench_fusion.py accuracy, 4 cameras, t = 5.5 s): people 5 and 2, as
+# estimated by each camera: (camera, person, xy m, covariance entries xx, xy, yy m^2). IDIAP2's estimate of
+# person 2 lies on a long viewing ray (sd 1.75 m along it) through person 5, 0.58 m from person 5.
+BENCH_WINDOW = [
+    ("CVLab1", 5, [1.539, 3.409], [0.004431, -0.004758, 0.006455]),
+    ("CVLab1", 2, [2.202, 6.015], [0.003149, -0.004523, 0.008299]),
+    ("IDIAP2", 5, [1.579, 3.194], [0.002363, 0.007737, 0.033798]),
+    ("IDIAP2", 2, [1.754, 3.864], [0.157968, 0.673822, 2.889831]),
+    ("CVLab3", 2, [2.545, 6.563], [0.012261, 0.019795, 0.034948]),
+    ("CVLab3", 5, [1.574, 3.264], [0.020375, 0.037993, 0.074776]),
+    ("IDIAP3", 2, [2.151, 5.994], [0.003550, -0.001300, 0.001077]),
+    ("IDIAP3", 5, [1.582, 3.338], [0.005984, -0.000804, 0.000695]),
+]
+BENCH_TRUTH = {5: [1.609, 3.300], 2: [2.209, 5.989]}
+
+
+def _bench_window():
+    return [make_estimate(xy, camera=cam, cov=[[c[0], c[1]], [c[1], c[2]]]) for cam, _, xy, c in BENCH_WINDOW]
+
+
+def test_vague_estimate_does_not_split_a_person_seen_by_four_cameras():
+    """Regression (issue 6): under one-stage complete linkage the vague IDIAP2 estimate took IDIAP2's place in
+    person 5's cluster and pushed IDIAP2's precise estimate of person 5 out into a second fused detection 0.11 m
+    from them, which started a duplicate track. Anchored clustering: one fused detection per person."""
+    from occpos.config import Config
+    from occpos.fuse.engine import fuse_window
+
+    cfg = Config()
+    cfg.fuse.anchor_sigma = 0.0
+    assert len(fuse_window(_bench_window(), cfg)) == 3          # one-stage: person 5 split in two
+    out = fuse_window(_bench_window(), Config())
+    assert len(out) == 2
+    for pid, xy in BENCH_TRUTH.items():
+        near = [o for o in out if np.linalg.norm(o.xy - xy) < 0.5]
+        assert len(near) == 1, pid
+        assert np.linalg.norm(near[0].xy - xy) < 0.05
+        assert near[0].extra["members"] == 4                    # every camera in its person's cluster
+
+
+def test_vague_estimates_alone_still_form_clusters():
+    """Only vague estimates (a person seen by two cameras with their legs hidden): they cluster among themselves,
+    their intersection fused as before."""
+    from occpos.config import Config
+    from occpos.fuse.engine import fuse_window
+
+    a = make_estimate([1.0, 1.2], camera="c1", cov=np.diag([0.03 ** 2, 0.9 ** 2]))
+    b = make_estimate([1.3, 1.0], camera="c2", cov=np.diag([0.9 ** 2, 0.03 ** 2]))
+    precise = make_estimate([6.0, 6.0], camera="c1", sigma=0.05)
+    out = fuse_window([a, b, precise], Config())
+    assert len(out) == 2
+    fused = min(out, key=lambda o: np.linalg.norm(o.xy - [1.0, 1.0]))
+    assert fused.extra["members"] == 2 and np.linalg.norm(fused.xy - [1.0, 1.0]) < 0.05

@@ -67,3 +67,24 @@ def test_high_occlusion_prior_keeps_everything():
     cams = {c.name: c for c in ring_cameras(3)}
     ests = _window([1.2, 0.8])
     assert len(fuse_window(ests, _cfg(negative_occlusion=0.9), cams, present=["c1", "c2", "c3"])) == 2
+
+
+def test_lone_vague_single_camera_estimate_goes_with_two_clear_views():
+    """As test_lone_single_camera_person_is_kept, but c3's estimate is vague (sd 1.2 m along its ray: not
+    localised, fuse.anchor_sigma): two cameras with a clear view and nobody there drop it even unexplained
+    (negative_weak_existence); with one such camera it stays (bench scene vs wildtrack_multicam, measured)."""
+    cams = {c.name: c for c in ring_cameras(3)}
+    ests = _window([-2.0, 2.5])  # 3.2 m from the others' person, in view of c1 and c2
+    ests[2].cov = np.diag([1.2 ** 2, 0.03 ** 2])
+    assert len(fuse_window(ests, _cfg(negative_weak_existence=0.0), cams, present=["c1", "c2", "c3"])) == 2
+    assert len(fuse_window(ests, _cfg(), cams, present=["c1", "c2", "c3"])) == 1
+    one_view = [ests[0], ests[2]]
+    assert len(fuse_window(one_view, _cfg(), cams, present=["c1", "c3"])) == 2
+
+
+def test_every_cluster_suspect_does_not_crash():
+    """Two single-camera people 3.2 m apart, each in the other camera's view: both are suspects and nothing is
+    left to explain them (this raised a broadcasting ValueError); both stay."""
+    cams = {c.name: c for c in ring_cameras(3)}
+    ests = [make_estimate([0.0, 0.0], camera="c1", sigma=0.05), make_estimate([-2.0, 2.5], camera="c3", sigma=0.05)]
+    assert len(fuse_window(ests, _cfg(), cams, present=["c1", "c3"])) == 2

@@ -27,6 +27,7 @@ from occpos.fuse.cluster import cluster_arrays
 from occpos.fuse.fusion import JointBody, fuse_groups, fuse_joint
 from occpos.fuse.messages import CameraMessage, EstimateArrays
 from occpos.fuse.sync import MacroMessage, TimeSync
+from occpos.track.association import weak_detections
 
 log = logging.getLogger("occpos.fuse")
 
@@ -85,13 +86,21 @@ def fuse_window(estimates: list[PersonEstimate], cfg: Any, cameras: dict[str, Ca
     # per-camera covariances miss model errors (pose, body shape): a floor in the clustering distance only
     ccov = cov + _I2 * fc.cluster_sigma ** 2 if fc.cluster_sigma > 0 else cov
     pairs: list = []
-    groups, dist = cluster_arrays(xy, ccov, cams, fc.cluster_distance, fc.max_distance, pairs=pairs)
-    if fc.reattach:
-        groups = reattach_singletons(groups, xy, ccov, cams, fc.cluster_distance, fc.max_distance)
+    weak = weak_detections(cov, fc.anchor_sigma)
+    if weak.any() and not weak.all():
+        groups, dist = cluster_anchored(xy, ccov, cams, weak, fc)
+        pairs = []
+    else:
+        groups, dist = cluster_arrays(xy, ccov, cams, fc.cluster_distance, fc.max_distance, pairs=pairs)
+        if fc.reattach:
+            groups = reattach_singletons(groups, xy, ccov, cams, fc.cluster_distance, fc.max_distance)
     arrays_k = arrays
+    kept = groups
     if fc.negative_evidence and cameras and present and len(present) >= 2:
         kept = drop_unseen(groups, xy, estimates, present, cameras, fc)
-        if len(kept) != len(groups):  # re-index what is left (fuse_groups labels every estimate it is given)
+    if kept:
+        covered = sum(len(g) for g in kept)
+        if covered != n:  # re-index what is left (fuse_groups labels every estimate it is given)
             idx = np.array(sorted(i for g in kept for i in g), int)
             pos = np.full(n, -1)
             pos[idx] = np.arange(len(idx))
@@ -100,6 +109,8 @@ def fuse_window(estimates: list[PersonEstimate], cfg: Any, cameras: dict[str, Ca
             dist = dist[np.ix_(idx, idx)]
             arrays_k = arrays.take(idx)
             pairs = []  # indices changed: fuse_groups uses the dense matrix
+    else:
+        return []
     if not (fc.joint and body is not None and cameras):
         return fuse_groups(estimates, groups, dist, fc.gate, fc.common_sigma, arrays=arrays_k, pairs=pairs or None)
     out = []
@@ -113,14 +124,65 @@ def fuse_window(estimates: list[PersonEstimate], cfg: Any, cameras: dict[str, Ca
     return out
 
 
+def cluster_anchored(xy: np.ndarray, cov: np.ndarray, cams: np.ndarray, weak: np.ndarray,
+                     fc: Any) -> tuple[list[list[int]], np.ndarray]:
+    """Clustering in two stages: the anchors (``~weak``) are clustered (and reattached) on their own, then each
+    weak estimate joins the anchor cluster (single-camera ones too) whose fused estimate it agrees with
+    (Mahalanobis under the summed covariances within ``cluster_distance``, ``max_distance`` m) and which holds
+    no estimate of its camera yet; the weak estimates left over are clustered among themselves.
+
+    (N, 2), (N, 2, 2) (clustering covariances), (N,) camera codes, (N,) bool -> groups (ordered by first index),
+    (N, N) distances. Why: an estimate along a long viewing ray (legs hidden, unknown height: sd 0.5-2.5 m along
+    the ray) is "close" in Mahalanobis terms to every person on that ray; under complete linkage it takes its
+    camera's place in the wrong person's cluster, pushing that camera's precise estimate out into a duplicate
+    cluster, and two such estimates of different people from two cameras form a ghost cluster.
+    """
+    from occpos.fuse.cluster import distance_matrix
+
+    cut, maxd = fc.cluster_distance, fc.max_distance
+    dist = distance_matrix(xy, cov, cams, maxd)
+    ia, iw = np.flatnonzero(~weak), np.flatnonzero(weak)
+    ga, _ = cluster_arrays(xy[ia], cov[ia], cams[ia], cut, maxd)
+    if fc.reattach:
+        ga = reattach_singletons(ga, xy[ia], cov[ia], cams[ia], cut, maxd)
+    groups = [ia[g].tolist() for g in ga]
+    from occpos.fuse.fusion import inv2
+
+    info = inv2(cov)
+    P = inv2(np.stack([info[g].sum(axis=0) for g in groups]))                     # (G, 2, 2) fused covariances
+    m = np.einsum("gij,gj->gi", P, np.stack([np.einsum("nij,nj->i", info[g], xy[g]) for g in groups]))
+    d = xy[iw][:, None, :] - m[None, :, :]                                        # (W, G, 2)
+    m2 = np.einsum("wgi,wgij,wgj->wg", d, inv2(cov[iw][:, None] + P[None, :]), d)
+    has = np.zeros((len(groups), int(cams.max()) + 1), bool)                      # (G, cameras) present
+    for k, g in enumerate(groups):
+        has[k, cams[g]] = True
+    m2[(np.linalg.norm(d, axis=-1) > maxd) | has[:, cams[iw]].T | ~np.isfinite(m2)] = np.inf
+    left = []
+    for k in np.argsort(m2.min(axis=1), kind="stable"):                           # most certain first
+        g = int(np.argmin(m2[k]))
+        if m2[k, g] <= cut * cut and not has[g, cams[iw[k]]]:
+            groups[g].append(int(iw[k]))
+            has[g, cams[iw[k]]] = True
+        else:
+            left.append(int(iw[k]))
+    if left:
+        lw = np.array(sorted(left))
+        gw, _ = cluster_arrays(xy[lw], cov[lw], cams[lw], cut, maxd)
+        groups += [lw[g].tolist() for g in gw]
+    return sorted([sorted(g) for g in groups], key=lambda g: g[0]), dist
+
+
 def drop_unseen(groups: list[list[int]], xy: np.ndarray, estimates: list[PersonEstimate], present: list[str],
                 cameras: dict[str, Camera], fc: Any) -> list[list[int]]:
     """``groups`` without the single-camera clusters that negative evidence marks as false (visibility.py)."""
     from occpos.fuse.visibility import NegativeEvidence, suspect_singletons
 
     heights = np.array([e.height for e in estimates], float)
+    weak = weak_detections(np.array([e.cov for e in estimates], float).reshape(-1, 2, 2), fc.anchor_sigma) \
+        if fc.negative_weak_existence > 0 else None
     drop = suspect_singletons(groups, xy, heights, [e.camera for e in estimates], present, cameras,
-                              NegativeEvidence.from_config(fc))
+                              NegativeEvidence.from_config(fc), weak=weak,
+                              weak_existence=fc.negative_weak_existence)
     if drop.size == 0:
         return groups
     gone = set(drop.tolist())
@@ -195,7 +257,10 @@ class FusionEngine:
         self.live = live
         # fused people carry keypoints of different cameras from window to window: the tracker's image-space
         # (OKS) cue compares unrelated views, so the fused tracker associates on the floor only
-        self.tracker = Tracker(dataclasses.replace(cfg.track, image_cost_weight=0.0), cfg.height)
+        # and takes precise fused people before vague ones (weak_sigma: see TrackConfig and fuse.anchor_sigma)
+        self.tracker = Tracker(dataclasses.replace(cfg.track, image_cost_weight=0.0,
+                                                   weak_sigma=cfg.track.weak_sigma or cfg.fuse.anchor_sigma),
+                               cfg.height)
         self.sync: TimeSync | None = None
         self._pre: list[CameraMessage] = []
         self._first_arrival: float | None = None

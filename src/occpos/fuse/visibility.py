@@ -75,11 +75,17 @@ def detection_probability(cam: Camera, xy: np.ndarray, heights: np.ndarray, ne: 
 
 
 def suspect_singletons(groups: list[list[int]], xy: np.ndarray, heights: np.ndarray, cam_names: list[str],
-                       present: list[str], cameras: dict[str, Camera], ne: NegativeEvidence) -> np.ndarray:
+                       present: list[str], cameras: dict[str, Camera], ne: NegativeEvidence,
+                       weak: np.ndarray | None = None, weak_existence: float = 0.0) -> np.ndarray:
     """Indices (into ``groups``) of single-camera clusters to drop.
 
     ``xy`` (N, 2) metres and ``heights`` (N,) of every estimate of the window, ``cam_names`` (N,) their cameras,
-    ``present`` the cameras with a message in the window (an absent camera is no evidence).
+    ``present`` the cameras with a message in the window (an absent camera is no evidence). ``weak`` (N,) bool:
+    estimates not localised along their viewing ray (``fuse.anchor_sigma``); a weak suspect whose miss
+    probability is below ``weak_existence`` (two or more clear views see nobody) is dropped even when nothing
+    explains it. Measured: on the bench scene (4 cameras) the 40 false fused detections that negative evidence
+    left were all such weak singletons, 3-9 m from anyone (38 of them below 0.15); on wildtrack_multicam with
+    2 cameras the weak suspects (one other view) were real people (48 of 68 within 0.5 m), hence two views.
     """
     single = np.array([k for k, g in enumerate(groups) if len(g) == 1], int)
     if single.size == 0 or len(groups) < 2:
@@ -110,10 +116,11 @@ def suspect_singletons(groups: list[list[int]], xy: np.ndarray, heights: np.ndar
         # estimate lies within `explain` metres (two suspects never explain each other away)
         gone = set(single[suspect].tolist())
         keep = [k for k in range(len(groups)) if k not in gone]
-        cent = np.array([xy[groups[k]].mean(axis=0) for k in keep])                      # (G, 2)
+        cent = np.array([xy[groups[k]].mean(axis=0) for k in keep]).reshape(-1, 2)       # (G, 2), G may be 0
         gcams = [set(names[groups[k]].tolist()) for k in keep]
         d = np.linalg.norm(p[:, None] - cent[None], axis=-1)                             # (S, G)
         explained = np.array([any(d[s, j] <= ne.explain and (gcams[j] - {own[s]}) for j in range(len(keep)))
                               if suspect[s] else False for s in range(len(idx))], bool)
-        suspect &= explained
+        strong = (miss < weak_existence) & (False if weak is None else weak[idx])
+        suspect &= explained | strong
     return single[suspect]
