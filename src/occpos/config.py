@@ -82,6 +82,12 @@ class EstimateConfig:
                                  "consensus are rejected")
     min_keypoints: int = p(1, "-", "fewest usable keypoints for an estimate")
     estimate_elevation: bool = p(False, "-", "solve for the feet's height above the floor when fully visible")
+    box_cue: bool = p(True, "-", "also use the detection box's bottom centre as a floor point (body model "
+                      "box_bottom entry; only while the legs are seen: box_cue_tolerance)")
+    box_cue_tolerance: float = p(0.05, "-", "box cue only when the lowest confident ankle row is within this x box "
+                                 "height of where an upright person standing on the box bottom has it (PETS "
+                                 "frames 0-399: keeps 2151 of 2169 legs-seen boxes, 1st-99th percentile "
+                                 "-0.025..+0.046; the 18 dropped were 0.36 m off vs 0.15, measured)")
 
 
 @dataclass
