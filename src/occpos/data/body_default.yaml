@@ -26,6 +26,15 @@
 # knees/ankles ~0.09 m to the side plus +-0.15/0.3 m along the stride while walking.
 # Default weights = (0.05 m / sigma)^2 (relative inverse prior variance, 0.05 m = the eyes' sigma); elbows and
 # wrists 0. Biases default 0 (they depend on the camera and pose model: fit them, thesis sec. 4.7).
+#
+# box_bottom: the detection box's bottom centre on the floor as one more floor point (estimate.box_cue; used only
+# while the legs are seen). Sigma 0.117 m = the RMS residual of the box-bottom floor points of the bundled
+# YOLO11n-pose (1280 px) boxes against the PETS 2009 S2.L1 View_001 foot points, frames 0-399 only (the fit split;
+# 400-794 is the test split), 1557 detections whose box passes the gate. Weight 5.83 = 32 x (0.05 m / 0.117 m)^2
+# (the keypoints' convention above): the candidate of 0, 1, 2, ..., 64 x (0.05 / 0.117)^2 with the least mean
+# position error of this model on 500 of those detections (heights measured by this model; 15.3 cm without the
+# box, 13.4 cm with it), the search `occpos body fit` does (occpos.estimate.fit). Its fitted bias was
+# [-0.020, -0.014] m; kept 0 here like the keypoints' (camera- and detector-specific: fit them).
 format: occpos-body/1
 keypoints:
   nose:           {ratio: 0.905, bias: [0.0, 0.0], sigma: 0.07, weight: 0.510}   # (0.941 + 0.870) / 2
@@ -45,3 +54,4 @@ keypoints:
   right_knee:     {ratio: 0.314, bias: [0.0, 0.0], sigma: 0.10, weight: 0.250}   # Table 4.2 (Winter 0.285)
   left_ankle:     {ratio: 0.107, bias: [0.0, 0.0], sigma: 0.15, weight: 0.111}   # Table 4.2 (Winter joint 0.039)
   right_ankle:    {ratio: 0.107, bias: [0.0, 0.0], sigma: 0.15, weight: 0.111}   # Table 4.2 (Winter joint 0.039)
+box_bottom:       {bias: [0.0, 0.0], sigma: 0.117, weight: 5.83}  # PETS frames 0-399 (above)

@@ -7,12 +7,18 @@ source of every number)::
     keypoints:
       nose: {ratio: 0.905, bias: [0.0, 0.0], sigma: 0.07, weight: 0.51}
       ...                               # all 17 COCO-17 names
+    box_bottom: {bias: [0.0, 0.0], sigma: 0.1, weight: 2.0}   # optional: the detection-box cue
     fit: {...}                          # optional metadata written by `occpos body fit`
 
 ``ratio`` is the keypoint's height above the feet divided by the person's height (thesis sec. 4.5, eq. 4.3),
 ``bias`` the floor-plane bias in metres subtracted from the keypoint's floor point (thesis eq. 4.7), ``sigma`` the
 keypoint's horizontal scatter around the person's position in metres (posture, orientation, gait; enters the
 covariance) and ``weight`` its relative weight in the position (0 = not used: elbows and wrists).
+
+``box_bottom`` (optional) is the same for one more floor point: the bottom centre of the detector's person box
+back-projected onto the floor ``Z = 0`` (no ratio: it marks the soles). Its weight is on the keypoints' scale
+(``occpos body fit``: inverse residual variance / the best keypoint's). A file without it (older files) loads with
+``box_weight = 0``: the cue is off for that model (box biases depend on the detector and the camera).
 """
 
 from __future__ import annotations
@@ -30,7 +36,7 @@ from occpos.pose.schema import COCO17, INDEX, NUM_KEYPOINTS
 
 FORMAT_TAG = "occpos-body/1"
 DEFAULT_PATH = Path(__file__).resolve().parents[1] / "data" / "body_default.yaml"
-_ENTRY_KEYS = {"ratio", "bias", "sigma", "weight"}
+_BOX_SIGMA_DEFAULT = 0.117  # m: sigma of a box_bottom entry without one (PETS View_001 fits, frames 0-399)
 
 # keypoint groups (COCO-17 indices)
 HEAD = np.array([INDEX[n] for n in ("nose", "left_eye", "right_eye", "left_ear", "right_ear")])
@@ -53,6 +59,9 @@ class BodyModel:
         weights: (17,) relative weight (0 = not used for position: elbows, wrists).
         sigmas: (17,) horizontal scatter of each keypoint around the person's position (m, per axis).
         meta: free-form metadata (fit report, source file).
+        box_bias: (2,) floor-plane bias (m) of the box-bottom floor point, subtracted like a keypoint's.
+        box_sigma: its horizontal scatter (m, per axis).
+        box_weight: its relative weight on the keypoints' scale; 0 = no box cue (files without ``box_bottom``).
     """
 
     ratios: np.ndarray
@@ -60,12 +69,17 @@ class BodyModel:
     weights: np.ndarray
     sigmas: np.ndarray = field(default_factory=lambda: np.full(NUM_KEYPOINTS, 0.05))
     meta: dict = field(default_factory=dict)
+    box_bias: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    box_sigma: float = _BOX_SIGMA_DEFAULT
+    box_weight: float = 0.0
 
     def __post_init__(self) -> None:
         self.ratios = np.asarray(self.ratios, dtype=np.float64).reshape(NUM_KEYPOINTS)
         self.biases = np.asarray(self.biases, dtype=np.float64).reshape(NUM_KEYPOINTS, 2)
         self.weights = np.asarray(self.weights, dtype=np.float64).reshape(NUM_KEYPOINTS)
         self.sigmas = np.asarray(self.sigmas, dtype=np.float64).reshape(NUM_KEYPOINTS)
+        self.box_bias = np.asarray(self.box_bias, dtype=np.float64).reshape(2)
+        self.box_sigma, self.box_weight = float(self.box_sigma), float(self.box_weight)
 
     @property
     def used(self) -> np.ndarray:
@@ -90,7 +104,7 @@ class BodyModel:
 
     def copy(self, **changes: Any) -> BodyModel:
         out = replace(self, ratios=self.ratios.copy(), biases=self.biases.copy(), weights=self.weights.copy(),
-                      sigmas=self.sigmas.copy(), meta=dict(self.meta))
+                      sigmas=self.sigmas.copy(), meta=dict(self.meta), box_bias=self.box_bias.copy())
         for k, v in changes.items():
             setattr(out, k, v)
         out.__post_init__()
@@ -113,10 +127,10 @@ class BodyModel:
     def from_dict(cls, data: Any, source: str = "<body>") -> BodyModel:
         if not isinstance(data, dict):
             raise InputError(f"{source}: expected a mapping with 'format' and 'keypoints'")
-        unknown = set(data) - {"format", "keypoints", "fit"}
+        unknown = set(data) - {"format", "keypoints", "box_bottom", "fit"}
         if unknown:
             raise InputError(f"{source}: unknown key(s) {', '.join(sorted(map(str, unknown)))} "
-                             "(expected format, keypoints, fit)")
+                             "(expected format, keypoints, box_bottom, fit)")
         fmt = data.get("format", FORMAT_TAG)
         if fmt != FORMAT_TAG:
             raise InputError(f"{source}: format: expected '{FORMAT_TAG}', got {fmt!r}")
@@ -135,27 +149,20 @@ class BodyModel:
         for i, name in enumerate(COCO17):
             e = kps[name]
             w = f"{source}: keypoints.{name}"
-            if not isinstance(e, dict):
-                raise InputError(f"{w}: expected a mapping with ratio, bias, sigma, weight")
-            extra = set(e) - _ENTRY_KEYS
-            if extra:
-                raise InputError(f"{w}: unknown key(s) {', '.join(sorted(map(str, extra)))} "
-                                 "(expected ratio, bias, sigma, weight)")
+            _check_entry(e, w, ("ratio", "bias", "sigma", "weight"))
             if "ratio" not in e:
                 raise InputError(f"{w}: missing 'ratio'")
             ratios[i] = _number(e["ratio"], f"{w}.ratio", 0.0, 1.2)
             weights[i] = _number(e.get("weight", 1.0), f"{w}.weight", 0.0, math.inf)
             sigmas[i] = _number(e.get("sigma", 0.05), f"{w}.sigma", 1e-4, 5.0)
-            b = e.get("bias", [0.0, 0.0])
-            if not isinstance(b, (list, tuple)) or len(b) != 2:
-                raise InputError(f"{w}.bias: expected [x, y] in metres, got {b!r}")
-            biases[i] = [_number(v, f"{w}.bias", -5.0, 5.0) for v in b]
+            biases[i] = _bias(e.get("bias", [0.0, 0.0]), f"{w}.bias")
+        box = _box_entry(data.get("box_bottom"), f"{source}: box_bottom")
         if not np.any(weights > 0):
             raise InputError(f"{source}: keypoints: every weight is 0; at least one keypoint must be used")
         meta = data.get("fit") or {}
         if not isinstance(meta, dict):
             raise InputError(f"{source}: fit: expected a mapping")
-        return cls(ratios, biases, weights, sigmas, dict(meta))
+        return cls(ratios, biases, weights, sigmas, dict(meta), *box)
 
     def to_dict(self) -> dict:
         d: dict[str, Any] = {"format": FORMAT_TAG, "keypoints": {}}
@@ -164,6 +171,9 @@ class BodyModel:
                                     "bias": [round(float(v), 5) for v in self.biases[i]],
                                     "sigma": round(float(self.sigmas[i]), 5),
                                     "weight": round(float(self.weights[i]), 5)}
+        if self.box_weight > 0:
+            d["box_bottom"] = {"bias": [round(float(v), 5) for v in self.box_bias],
+                               "sigma": round(self.box_sigma, 5), "weight": round(self.box_weight, 5)}
         if self.meta:
             d["fit"] = _plain(self.meta)
         return d
@@ -182,6 +192,10 @@ class BodyModel:
             bias = ", ".join(f"{v:.5f}" for v in e["bias"])
             lines.append(f"  {name + ':':16s}{{ratio: {e['ratio']:.5f}, bias: [{bias}], sigma: {e['sigma']:.5f}, "
                          f"weight: {e['weight']:.5f}}}")
+        if "box_bottom" in d:
+            e = d["box_bottom"]
+            bias = ", ".join(f"{v:.5f}" for v in e["bias"])
+            lines.append(f"box_bottom: {{bias: [{bias}], sigma: {e['sigma']:.5f}, weight: {e['weight']:.5f}}}")
         text = "\n".join(lines) + "\n"
         if "fit" in d:
             import yaml
@@ -196,6 +210,31 @@ def _number(value: Any, where: str, lo: float, hi: float) -> float:
     if not lo <= value <= hi:
         raise InputError(f"{where}: expected a value in [{lo:g}, {hi:g}], got {value!r}")
     return float(value)
+
+
+def _bias(b: Any, where: str) -> list[float]:
+    if not isinstance(b, (list, tuple)) or len(b) != 2:
+        raise InputError(f"{where}: expected [x, y] in metres, got {b!r}")
+    return [_number(v, where, -5.0, 5.0) for v in b]
+
+
+def _check_entry(e: Any, where: str, keys: tuple[str, ...]) -> None:
+    """A body-model entry must be a mapping of (some of) ``keys``."""
+    if not isinstance(e, dict):
+        raise InputError(f"{where}: expected a mapping with {', '.join(keys)}")
+    extra = set(e) - set(keys)
+    if extra:
+        raise InputError(f"{where}: unknown key(s) {', '.join(sorted(map(str, extra)))} (expected {', '.join(keys)})")
+
+
+def _box_entry(e: Any, where: str) -> tuple[np.ndarray, float, float]:
+    """The optional ``box_bottom`` mapping -> (bias (2,) m, sigma m, weight); absent -> weight 0 (cue off)."""
+    if e is None:
+        return np.zeros(2), _BOX_SIGMA_DEFAULT, 0.0
+    _check_entry(e, where, ("bias", "sigma", "weight"))
+    return (np.array(_bias(e.get("bias", [0.0, 0.0]), f"{where}.bias")),
+            _number(e.get("sigma", _BOX_SIGMA_DEFAULT), f"{where}.sigma", 1e-4, 5.0),
+            _number(e.get("weight", 1.0), f"{where}.weight", 0.0, math.inf))
 
 
 def _plain(obj: Any) -> Any:

@@ -24,6 +24,19 @@ Pipeline for one :class:`~occpos.pose.keypoints.Person` (vectorised over its key
    height error, which moves *all* floor points together (fully correlated): ``cov = A^-1 (sum W_i N_i W_i) A^-1
    + sigma_H^2 v v^T`` with ``v = dxy/dH``.
 
+Box-bottom cue (``estimate.box_cue`` and a body model with a ``box_bottom`` entry): the bottom centre of the
+detector's box, back-projected onto the floor ``Z = 0``, is one more floor point with its own bias, scatter and
+weight (:class:`~occpos.estimate.body.BodyModel` ``box_*``; its "confidence" is the detection score). It is
+height-free (``z = 0``: no ``V_h`` term, no part in the common height error), enters the weighted mean, ``lsq``
+(one more reprojection residual at height 0) and the covariance like a keypoint, and passes the same consensus
+rejection, but the consensus (weighted median) is the keypoints' alone: with its large weight a box on an
+occluder's edge would otherwise become the median and reject the keypoints instead (measured on a synthetic
+occluded person: no estimate at all). It is used only while the lower body is seen (:func:`box_bottom_cue`):
+under occlusion the box ends at the occluder's edge.
+``n_used`` counts it; ``extra["box_cue"]`` says what happened to it ('used', 'rejected' by the consensus, or why
+it was not offered: 'off', 'no_model', 'no_box', 'legs_hidden', 'gap'), ``extra["box_floor_point"]`` its
+bias-corrected floor point (NaN unless used).
+
 Elevation (``estimate_elevation``): when the person is fully visible, ``(x, y, dz)`` is solved jointly (the feet
 ``dz`` above the floor: platform, ladder) with :func:`occpos.camera.elevation.solve_elevation` (biases as
 keypoint offsets) and reported when ``dz`` exceeds 3 standard deviations (height error included).
@@ -59,6 +72,46 @@ _UPRIGHT_SHOULDER_TOL = 0.06  # |z_shoulder / z_eye - r_shoulder / r_eye| above 
 _HEIGHT_OUTLIER_M = 0.5
 _HEIGHT_OUTLIER_K = 3.0
 _IS_ANKLE, _IS_HEAD, _IS_SHOULDER = (np.isin(np.arange(NUM_KEYPOINTS), g) for g in (ANKLES, EYES_EARS, SHOULDERS))
+_MIN_BOX_PX = 2.0  # px: a smaller box is no person (as occpos.estimate.baseline)
+
+
+def box_bottom_cue(camera: Camera, keypoints: np.ndarray, boxes: np.ndarray, ankle_height: np.ndarray | float,
+                   min_conf: float, tolerance: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where the detection box's bottom may stand for the feet: (S, 17, 3) keypoints (u, v, conf) px, (S, 4) boxes
+    [x1, y1, x2, y2] px (NaN rows = none), (S,) or scalar ankle heights above the soles m (body ratio x person
+    height) -> (ok (S,) bool, uv (S, 2) px bottom centres, reason (S,) str).
+
+    The box bottom is trusted only while the lower body is seen, because under occlusion it sits on the
+    occluder's edge (a crate hides the legs): both ankles confident, or one ankle and both knees (``reason``
+    'legs_hidden' otherwise); and the lowest confident ankle must be where an upright person standing on the box
+    bottom has it: the box bottom centre is back-projected onto the floor, the point ``ankle_height`` above it
+    projected, and its row ``v_e`` compared with the lowest confident ankle row ``v_a``:
+    ``|v_a - v_e| / box height <= tolerance`` ('gap' otherwise; perspective included). A box ending at an
+    occluder's edge, with the ankles invented at that edge or below it, fails this by about the ankle ratio
+    (~0.1 box heights). 'no_box': no finite box, or one under 2 px high, or its bottom not on the floor side.
+    'ok' where used.
+    """
+    kp = np.asarray(keypoints, dtype=np.float64).reshape(-1, NUM_KEYPOINTS, 3)
+    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    n = boxes.shape[0]
+    h = boxes[:, 3] - boxes[:, 1]
+    uv = np.c_[0.5 * (boxes[:, 0] + boxes[:, 2]), boxes[:, 3]]
+    has_box = np.isfinite(boxes).all(axis=1) & (h >= _MIN_BOX_PX)
+    v_e = np.full(n, np.nan)
+    if has_box.any():
+        foot = camera.backproject(uv[has_box], 0.0)
+        ankle = foot + np.c_[np.zeros((foot.shape[0], 2)), np.broadcast_to(ankle_height, n)[has_box]]
+        v_e[has_box] = camera.project(ankle)[:, 1]
+    has_box &= np.isfinite(v_e)
+    c = (kp[:, :, 2] >= min_conf) & (kp[:, :, 2] > 0) & np.isfinite(kp).all(axis=2)
+    ca, ck = c[:, ANKLES], c[:, KNEES]
+    legs = ca.all(axis=1) | (ca.any(axis=1) & ck.all(axis=1))
+    v_a = np.where(ca, kp[:, ANKLES, 1], -np.inf).max(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        in_gap = np.abs(v_a - v_e) / h <= tolerance
+    ok = has_box & legs & in_gap
+    reason = np.where(~has_box, "no_box", np.where(~legs, "legs_hidden", np.where(~in_gap, "gap", "ok")))
+    return ok, uv, reason
 
 
 @dataclass
@@ -129,6 +182,21 @@ class PositionEstimator:
         h = float(np.linalg.norm(uv[1] - uv[0]))
         return h if np.isfinite(h) and h > 1.0 else float("nan")
 
+    def box_cue(self, person: Person, height: float) -> tuple[np.ndarray | None, str]:
+        """((2,) px bottom centre of the person's box, or None; 'used' or why not) for the box-bottom cue
+        (``estimate.box_cue``, the body model's ``box_bottom`` entry, :func:`box_bottom_cue`'s gate with the
+        ankles at ratio x ``height`` m)."""
+        if not self.cfg.box_cue:
+            return None, "off"
+        if self.body.box_weight <= 0:
+            return None, "no_model"
+        if person.bbox is None:
+            return None, "no_box"
+        ok, uv, why = box_bottom_cue(self.camera, person.keypoints[None], person.bbox[None],
+                                     float(self.body.ratios[ANKLES].mean()) * height, self.cfg.min_keypoint_conf,
+                                     self.cfg.box_cue_tolerance)
+        return (uv[0], "used") if ok[0] else (None, str(why[0]))
+
     # --------------------------------------------------------------- estimate
     def estimate(self, person: Person, height: float, height_sigma: float, *, frame: int = 0,
                  time: float = 0.0, height_known: bool = False, method: str | None = None,
@@ -156,18 +224,26 @@ class PositionEstimator:
             ph, ps = profile[0][idx], profile[1][idx]
             own = np.isfinite(ph) & np.isfinite(ps)
             zk, sz = np.where(own, ph, zk), np.where(own, ps, sz)
-        geo = floor_geometry(self.camera, kp[idx, :2], zk)
+        uv = kp[idx, :2]
+        bias, conf_w, s_body = body.biases[idx], body.weights[idx] * np.maximum(kp[idx, 2], cfg.conf_floor), \
+            body.sigmas[idx]
+        box_uv, box_state = self.box_cue(person, height)
+        if box_uv is not None:  # one more cue at height 0 (index NUM_KEYPOINTS in idx)
+            idx, r, zk, sz = np.r_[idx, NUM_KEYPOINTS], np.r_[r, 0.0], np.r_[zk, 0.0], np.r_[sz, 0.0]
+            uv, bias = np.r_[uv, box_uv[None, :]], np.r_[bias, body.box_bias[None, :]]
+            conf_w = np.r_[conf_w, body.box_weight * max(float(person.score), cfg.conf_floor)]
+            s_body = np.r_[s_body, body.box_sigma]
+        geo = floor_geometry(self.camera, uv, zk)
         ok = geo.valid
-        idx, r, zk, sz = idx[ok], r[ok], zk[ok], sz[ok]
-        if idx.size < max(cfg.min_keypoints, 1):
+        idx, r, zk, sz, uv, bias, conf_w, s_body = (a[ok] for a in (idx, r, zk, sz, uv, bias, conf_w, s_body))
+        if np.count_nonzero(idx < NUM_KEYPOINTS) < max(cfg.min_keypoints, 1):
             return None
         geo = _take(geo, ok)
-        p = geo.xy - body.biases[idx]
-        conf_w = body.weights[idx] * np.maximum(kp[idx, 2], cfg.conf_floor)
-        s_body = body.sigmas[idx]
+        p = geo.xy - bias
 
-        # pixel scale from a first consensus (median of floor points), then the per-keypoint variances
-        c0 = np.array([weighted_median(p[:, 0], conf_w), weighted_median(p[:, 1], conf_w)])
+        # pixel scale from a first consensus (median of the keypoints' floor points), then the per-cue variances
+        kw = np.where(idx < NUM_KEYPOINTS, conf_w, 0.0)  # the consensus is the keypoints': the box only joins it
+        c0 = np.array([weighted_median(p[:, 0], kw), weighted_median(p[:, 1], kw)])
         h_px = self.pixel_height(c0, height)
         if not np.isfinite(h_px):
             h_px = float(person.bbox[3] - person.bbox[1]) if person.bbox is not None else 100.0
@@ -178,14 +254,16 @@ class PositionEstimator:
 
         # robust consensus and rejection
         scale = np.sqrt(np.linalg.eigvalsh(V_geo)[:, -1] + s_body ** 2)
-        cw = conf_w / scale ** 2
+        cw = kw / scale ** 2
         med = np.array([weighted_median(p[:, 0], cw), weighted_median(p[:, 1], cw)])
         dist = np.linalg.norm(p - med, axis=1)
         keep = dist <= np.sqrt(cfg.outlier_threshold ** 2 + (_OUTLIER_K * scale) ** 2)
-        if keep.sum() < max(cfg.min_keypoints, 1):
+        if np.count_nonzero(keep & (idx < NUM_KEYPOINTS)) < max(cfg.min_keypoints, 1):
             return None
         rejected = idx[~keep]
-        idx, r, p, conf_w, s_body = idx[keep], r[keep], p[keep], conf_w[keep], s_body[keep]
+        if box_state == "used" and not keep[idx == NUM_KEYPOINTS].all():
+            box_state = "rejected"
+        idx, r, p, conf_w, s_body, uv, bias = (a[keep] for a in (idx, r, p, conf_w, s_body, uv, bias))
         zk, sz = zk[keep], sz[keep]
         geo = _take(geo, keep)
         V_pix, V_h, V_geo = V_pix[keep], V_h[keep], V_geo[keep]
@@ -202,21 +280,24 @@ class PositionEstimator:
 
         z, z_sigma = 0.0, float("nan")
         if method == "lsq":
-            xy, cov = self._lsq(kp[idx, :2], xy, zk, idx, conf_w, s_px, s_body, sz)
+            xy, cov = self._lsq(uv, xy, zk, bias, conf_w, s_px, s_body, sz)
         elevation = None
         if cfg.estimate_elevation and full:
             elevation = self._elevation(person, xy, height, height_sigma, s_px)
             if elevation is not None:
                 xy, cov, z, z_sigma = elevation
+        is_kp = idx < NUM_KEYPOINTS
         fp = np.full((NUM_KEYPOINTS, 2), np.nan)
-        fp[idx] = p
+        fp[idx[is_kp]] = p[is_kp]
         hm = self.measure_height(person)
-        extra = {"height_measurement": hm, "rejected": [int(i) for i in rejected],
-                 "pixel_sigma": s_px, "person_px": h_px}
+        extra = {"height_measurement": hm, "rejected": [int(i) for i in rejected if i < NUM_KEYPOINTS],
+                 "pixel_sigma": s_px, "person_px": h_px, "box_cue": box_state,
+                 "box_floor_point": p[~is_kp][0].copy() if (~is_kp).any() else np.full(2, np.nan)}
         if height_known and hm is not None and z == 0.0:
+            ki = idx[is_kp]
             kh = np.full(NUM_KEYPOINTS, np.nan)
-            kh[idx] = _height_on_vertical(self.camera.center, self.camera.rays(kp[idx, :2]),
-                                          xy[None, :] + body.biases[idx])
+            kh[ki] = _height_on_vertical(self.camera.center, self.camera.rays(kp[ki, :2]),
+                                         xy[None, :] + body.biases[ki])
             extra["keypoint_heights"] = kh
         return PersonEstimate(xy=np.asarray(xy, float), cov=0.5 * (cov + cov.T), keypoints=kp.copy(), z=z,
                               z_sigma=z_sigma, score=float(person.score), n_used=int(idx.size),
@@ -225,21 +306,21 @@ class PositionEstimator:
                               bbox=None if person.bbox is None else person.bbox.copy(), extra=extra)
 
     # ------------------------------------------------------------------- lsq
-    def _residuals(self, uv: np.ndarray, xy: np.ndarray, z: np.ndarray, idx: np.ndarray
+    def _residuals(self, uv: np.ndarray, xy: np.ndarray, z: np.ndarray, bias: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray]:
-        pts = np.c_[xy[None, :] + self.body.biases[idx], z]
+        pts = np.c_[xy[None, :] + bias, z]
         proj, jac = projection_jacobian(self.camera, pts)
         return uv - proj, jac
 
-    def _lsq(self, uv: np.ndarray, xy0: np.ndarray, z: np.ndarray, idx: np.ndarray, conf_w: np.ndarray,
+    def _lsq(self, uv: np.ndarray, xy0: np.ndarray, z: np.ndarray, bias: np.ndarray, conf_w: np.ndarray,
              s_px: float, s_body: np.ndarray, sz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Gauss-Newton on the weighted reprojection error over (x, y): (n, 2) px, (2,) m, (n,) keypoint heights
-        m, ..., (n,) their sigmas m -> (xy (2,), cov (2, 2))."""
+        """Gauss-Newton on the weighted reprojection error over (x, y): (n, 2) px, (2,) m, (n,) cue heights m,
+        (n, 2) cue biases m, ..., (n,) height sigmas m -> (xy (2,), cov (2, 2))."""
         xy = xy0.copy()
         for _ in range(_GN_ITERS):
-            res, jac = self._residuals(uv, xy, z, idx)
+            res, jac = self._residuals(uv, xy, z, bias)
             if not np.all(np.isfinite(res)):
-                return xy0, self._lsq_cov(xy0, uv, z, idx, conf_w, s_px, s_body, sz)[1]
+                return xy0, self._lsq_cov(xy0, uv, z, bias, conf_w, s_px, s_body, sz)[1]
             Om, J = self._lsq_weights(jac, conf_w, s_px, sz)
             A = np.einsum("nji,njk,nkl->il", J, Om, J)
             b = np.einsum("nji,njk,nk->i", J, Om, res)
@@ -247,7 +328,7 @@ class PositionEstimator:
             xy = xy + step
             if np.linalg.norm(step) < 1e-6:
                 break
-        return self._lsq_cov(xy, uv, z, idx, conf_w, s_px, s_body, sz)
+        return self._lsq_cov(xy, uv, z, bias, conf_w, s_px, s_body, sz)
 
     def _lsq_weights(self, jac: np.ndarray, conf_w: np.ndarray, s_px: float, sz: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray]:
@@ -256,8 +337,8 @@ class PositionEstimator:
              + _SIGMA_FLOOR ** 2 * np.einsum("nij,nkj->nik", J, J))
         return conf_w[:, None, None] * _inv2(C), J
 
-    def _lsq_cov(self, xy, uv, z, idx, conf_w, s_px, s_body, sz):
-        res, jac = self._residuals(uv, xy, z, idx)
+    def _lsq_cov(self, xy, uv, z, bias, conf_w, s_px, s_body, sz):
+        res, jac = self._residuals(uv, xy, z, bias)
         Om, J = self._lsq_weights(jac, conf_w, s_px, sz)
         Jz = jac[:, :, 2]
         Ainv = np.linalg.inv(np.einsum("nji,njk,nkl->il", J, Om, J))

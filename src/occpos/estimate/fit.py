@@ -15,13 +15,25 @@ re-solving without samples beyond 3 robust standard deviations. ``beta_i`` is th
 residual scatter gives ``sigma_i``; weights are the normalised inverse residual variance (max 1; elbows and
 wrists keep weight 0). With ``fit_ratios=False`` only the biases are fitted (eq. 4.7 exactly: mean of
 ``p_s(r_i H_s) - T_s``).
+
+The box-bottom cue (body model ``box_bottom``) is fitted the same way as a keypoint of ratio 0 (its floor point
+at ``Z = 0`` needs no height): on the samples whose box passes the estimator's gate
+(:func:`~occpos.estimate.estimator.box_bottom_cue`: legs seen, box bottom where the soles are expected), bias =
+robust mean of ``p_s(0) - T_s``, scatter = the residuals' RMS. Its weight is not simply the keypoints' inverse
+residual variance ``w0``: the keypoints' floor-point errors are correlated (PETS frames 0-399: each keypoint's
+residual is 12-16 cm and so is the whole estimate's), so the best share of an independent cue depends on the data
+(there, per-frame estimates at the default height: ``w0`` = 1.06 of 14 weights cut the mean error 18.2 -> 16.7 cm,
+10 ``w0`` to 14.4 cm; with the people's measured heights, as scored here, 2 ``w0`` was best). The weight is
+therefore chosen on the same samples: the one of ``w0 x {0, 1, 2, ..., 64}`` with the smallest mean position
+error at the samples' heights (0 = the cue does not help: the input entry is kept). With fewer than
+``min_samples`` such samples (or no boxes) the input model's entry is kept.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -31,8 +43,8 @@ from occpos.camera.model import Camera
 from occpos.config import EstimateConfig, HeightConfig
 from occpos.csvio import read_csv_lines
 from occpos.errors import CalibrationError, InputError
-from occpos.estimate.body import EYES_EARS, BodyModel
-from occpos.estimate.estimator import PositionEstimator
+from occpos.estimate.body import ANKLES, EYES_EARS, BodyModel
+from occpos.estimate.estimator import PositionEstimator, box_bottom_cue
 from occpos.pose.keypoints import FrameKeypoints, Person
 from occpos.pose.schema import COCO17, NUM_KEYPOINTS
 
@@ -41,6 +53,9 @@ _RATIO_SE_MAX = 0.01  # a fitted ratio with a larger standard error (1 % of the 
 _ROBUST_K = 3.5  # samples beyond 3.5 robust sigmas are dropped (Rayleigh tail exp(-3.5^2/2) = 0.2 %)
 _MIN_HEIGHTS = 5  # fewest height measurements of a truth person for its median to replace the default
 _MIN_SIGMA = 0.005  # m: floor of a fitted scatter (a perfect synthetic fit would give 0 and infinite weight)
+_BOX_WEIGHT_STEPS = (0.0, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0)  # box weight candidates x w0 (factor-2 grid: the
+# PETS error curve is flat within +-2x of its minimum, measured here)
+_BOX_SEARCH_SAMPLES = 500  # at most this many samples (evenly spaced) score each candidate (~1.6 ms each)
 
 
 # ---------------------------------------------------------------------- ground truth files
@@ -161,7 +176,8 @@ def parse_frames(spec: str | None) -> tuple[int, int] | None:
 @dataclass
 class Samples:
     """Associated detections: keypoints (S, 17, 3), truth xy (S, 2), person heights (S,) m, frames (S,), truth
-    ids, and height_given (S,) bool: the height came from the truth file (else it is measured)."""
+    ids, height_given (S,) bool: the height came from the truth file (else it is measured); boxes (S, 4)
+    [x1, y1, x2, y2] px (NaN rows: no box; None = all NaN) and scores (S,) detection scores (None = all 1)."""
 
     keypoints: np.ndarray
     truth: np.ndarray
@@ -169,9 +185,21 @@ class Samples:
     frames: np.ndarray
     ids: list[str]
     height_given: np.ndarray
+    boxes: np.ndarray | None = None
+    scores: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        n = int(np.asarray(self.frames).size)
+        self.boxes = np.full((n, 4), np.nan) if self.boxes is None else np.asarray(self.boxes, np.float64)
+        self.scores = np.ones(n) if self.scores is None else np.asarray(self.scores, np.float64)
 
     def __len__(self) -> int:
         return int(self.frames.size)
+
+    def person(self, k: int) -> Person:
+        """Sample ``k`` as a :class:`Person` (keypoints, score and box when it has one)."""
+        box = self.boxes[k]
+        return Person(self.keypoints[k], float(self.scores[k]), box.copy() if np.isfinite(box).all() else None)
 
 
 def associate(frames: Iterable[FrameKeypoints], truth: Truth, estimator: PositionEstimator,
@@ -182,7 +210,7 @@ def associate(frames: Iterable[FrameKeypoints], truth: Truth, estimator: Positio
     :func:`measure_heights`."""
     from scipy.optimize import linear_sum_assignment
 
-    kps, xys, frs, ids, heights_col = [], [], [], [], []
+    kps, xys, frs, ids, heights_col, boxes, scores = [], [], [], [], [], [], []
     for fk in frames:
         if progress is not None:
             progress.advance()
@@ -200,7 +228,10 @@ def associate(frames: Iterable[FrameKeypoints], truth: Truth, estimator: Positio
         rows, cols = linear_sum_assignment(cost)
         for r_, c_ in zip(rows, cols, strict=True):
             if cost[r_, c_] <= gate:
-                kps.append(fk.people[ok[r_]].keypoints)
+                person = fk.people[ok[r_]]
+                kps.append(person.keypoints)
+                boxes.append(person.bbox if person.bbox is not None else np.full(4, np.nan))
+                scores.append(float(person.score))
                 xys.append(t_xy[c_])
                 frs.append(fk.frame)
                 ids.append(t_ids[c_])
@@ -209,7 +240,8 @@ def associate(frames: Iterable[FrameKeypoints], truth: Truth, estimator: Positio
         return Samples(np.zeros((0, NUM_KEYPOINTS, 3)), np.zeros((0, 2)), np.zeros(0), np.zeros(0, int), [],
                        np.zeros(0, bool))
     samples = Samples(np.stack(kps), np.array(xys), np.array(heights_col, dtype=np.float64),
-                      np.array(frs, dtype=int), ids, np.isfinite(np.array(heights_col, dtype=np.float64)))
+                      np.array(frs, dtype=int), ids, np.isfinite(np.array(heights_col, dtype=np.float64)),
+                      np.array(boxes, dtype=np.float64).reshape(-1, 4), np.array(scores, dtype=np.float64))
     measure_heights(samples, estimator, height_cfg)
     return samples
 
@@ -249,6 +281,8 @@ class FitReport:
     error_after: float
     error_before_median: float
     error_after_median: float
+    box: KeypointFit | None = None  # the box-bottom cue (ratio 0), None when not fitted
+    box_note: str = ""
 
     def table(self) -> str:
         lines = [f"{'keypoint':16s} {'ratio':>6s} {'bias_x':>8s} {'bias_y':>8s} {'std':>7s} {'weight':>7s} "
@@ -257,6 +291,12 @@ class FitReport:
             flag = "" if k.ratio_fitted else "*"
             lines.append(f"{k.name:16s} {k.ratio:6.3f}{flag:1s}{k.bias[0] * 1000:8.1f} {k.bias[1] * 1000:8.1f} "
                          f"{k.resid_std * 1000:7.1f} {k.weight:7.3f} {k.n:6d}")
+        if self.box is not None:
+            k = self.box
+            lines.append(f"{'box_bottom':16s} {'-':>6s} {k.bias[0] * 1000:8.1f} {k.bias[1] * 1000:8.1f} "
+                         f"{k.resid_std * 1000:7.1f} {k.weight:7.3f} {k.n:6d}")
+        if self.box_note:
+            lines.append(f"box_bottom: {self.box_note}")
         lines.append("(* ratio kept: not separable from the bias with these samples, or not fitted)")
         lines.append(f"samples {self.n_samples} in {self.n_frames} frames; mean error before "
                      f"{self.error_before * 100:.1f} cm (median {self.error_before_median * 100:.1f}), after "
@@ -364,25 +404,68 @@ def fit_body(camera: Camera, body: BodyModel, samples: Samples, cfg: EstimateCon
     new.weights = np.where(body.used, inv_var / inv_var.max(), 0.0)
     for k in fits:
         k.weight = float(new.weights[COCO17.index(k.name)])
+    box_fit, box_note = _fit_box(camera, new, samples, cfg, min_samples, float(inv_var.max()))
+    if box_fit is not None and box_fit.weight == 0:
+        box_fit, box_note = None, f"not used (the cue does not lower the error; {box_note}); input entry kept"
+    if box_fit is not None:
+        new.box_bias, new.box_sigma, new.box_weight = box_fit.bias.copy(), box_fit.resid_std, box_fit.weight
 
     before = _errors(camera, body, samples, cfg)
     after = _errors(camera, new, samples, cfg)
     report = FitReport(fits, len(samples), n_frames, float(np.mean(before)), float(np.mean(after)),
-                       float(np.median(before)), float(np.median(after)))
+                       float(np.median(before)), float(np.median(after)), box_fit, box_note)
     new.meta = {"date": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"), "camera": camera.name,
                 "samples": len(samples), "frames": n_frames, "fit_ratios": bool(fit_ratios),
                 "mean_error_before_m": round(report.error_before, 4),
                 "mean_error_after_m": round(report.error_after, 4),
                 "per_keypoint": {k.name: {"n": k.n, "resid_std_m": round(k.resid_std, 4),
                                           "ratio_fitted": k.ratio_fitted} for k in fits}}
+    if box_fit is not None:
+        new.meta["box_bottom"] = {"n": box_fit.n, "resid_std_m": round(box_fit.resid_std, 4), "weight": box_note}
+    elif box_note:
+        new.meta["box_bottom"] = box_note
     return new, report
+
+
+def _fit_box(camera: Camera, body: BodyModel, samples: Samples, cfg: EstimateConfig, min_samples: int,
+             best_inv_var: float) -> tuple[KeypointFit | None, str]:
+    """The box-bottom entry from the samples whose box passes the estimator's gate (module docstring):
+    (fit, "") or (None, why not). ``best_inv_var`` (1/m^2): the best keypoint's inverse residual variance."""
+    ok, uv, _ = box_bottom_cue(camera, samples.keypoints, samples.boxes,
+                               float(body.ratios[ANKLES].mean()) * samples.heights, cfg.min_keypoint_conf,
+                               cfg.box_cue_tolerance)
+    if not ok.any():
+        return None, ("not fitted (no sample with a box that passes the gate: legs seen, ankles where the box bottom "
+                      "puts them)")
+    rays = camera.rays(uv[ok])
+    good = np.isfinite(rays).all(axis=1) & (rays[:, 2] < -1e-9)
+    n = int(good.sum())
+    if n < min_samples:
+        return None, f"not fitted ({n} samples with a usable box, fewer than {min_samples}); input entry kept"
+    g = rays[good, :2] / rays[good, 2:3]
+    _, beta, res, _ = _solve_keypoint(camera.center, g, samples.heights[ok][good], samples.truth[ok][good], 0.0,
+                                      False)
+    std = max(float(np.sqrt(np.mean(res ** 2))), _MIN_SIGMA)
+    w0 = (1.0 / std ** 2) / best_inv_var
+    sel = np.flatnonzero(ok)[good]
+    sel = sel[np.unique(np.linspace(0, sel.size - 1, min(sel.size, _BOX_SEARCH_SAMPLES)).astype(int))]
+    sub = Samples(samples.keypoints[sel], samples.truth[sel], samples.heights[sel], samples.frames[sel],
+                  [samples.ids[k] for k in sel], samples.height_given[sel], samples.boxes[sel], samples.scores[sel])
+    cfg_on = replace(cfg, box_cue=True)
+    errs = [float(np.nanmean(_errors(camera, body.copy(box_bias=beta, box_sigma=std, box_weight=w0 * m), sub,
+                                     cfg_on))) for m in _BOX_WEIGHT_STEPS]
+    best = int(np.nanargmin(errs))
+    note = (f"weight {w0 * _BOX_WEIGHT_STEPS[best]:.3f} = {_BOX_WEIGHT_STEPS[best]:g} x w0 {w0:.3f}; mean error "
+            f"of {sub.frames.size} samples by weight x w0: "
+            + ", ".join(f"{m:g}: {e * 100:.2f} cm" for m, e in zip(_BOX_WEIGHT_STEPS, errs, strict=True)))
+    return KeypointFit("box_bottom", n, 0.0, beta, std, w0 * _BOX_WEIGHT_STEPS[best], False), note
 
 
 def _errors(camera: Camera, body: BodyModel, samples: Samples, cfg: EstimateConfig) -> np.ndarray:
     est = PositionEstimator(camera, body, cfg)
     errs = []
     for k in range(len(samples)):
-        e = est.estimate(Person(samples.keypoints[k]), float(samples.heights[k]), 0.02)
+        e = est.estimate(samples.person(k), float(samples.heights[k]), 0.02)
         if e is not None:
             errs.append(float(np.linalg.norm(e.xy - samples.truth[k])))
     return np.array(errs) if errs else np.array([np.nan])
@@ -407,7 +490,8 @@ def fit_recording(camera: Camera, body: BodyModel, samples: Samples, cfg: Estima
                                min_frames=min_frames)
         # "before" = the initial model with the heights it measures itself (not those of the fitted model)
         before = _errors(camera, body, Samples(samples.keypoints, samples.truth, heights0, samples.frames,
-                                               samples.ids, samples.height_given), cfg)
+                                               samples.ids, samples.height_given, samples.boxes, samples.scores),
+                         cfg)
         report.error_before, report.error_before_median = float(np.mean(before)), float(np.median(before))
         new.meta["mean_error_before_m"] = round(report.error_before, 4)
         # measured heights fix only the products ratio x height: scale the fitted ratios so the eyes/ears keep

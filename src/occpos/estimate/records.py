@@ -18,7 +18,8 @@ class PersonEstimate:
         z_sigma: standard deviation of ``z`` (m), NaN when not estimated.
         keypoints: (17, 3) (u, v, conf) pixels in the original image, COCO-17.
         score: detection score in [0, 1].
-        n_used: number of keypoints that contributed to ``xy``.
+        n_used: number of cues that contributed to ``xy``: keypoints, plus 1 when the box-bottom cue was used
+            (``extra["box_cue"] == "used"``, :mod:`occpos.estimate.estimator`).
         height: person height used (m); ``height_known`` tells whether it was measured or the default.
         method: estimator that produced the record ('wmean', 'lsq', 'box', 'ankles', ...).
         camera: camera name; frame, time: frame index and capture time (s).
