@@ -278,6 +278,9 @@ def pets_checks(work: Path) -> list[dict]:
         cfg.write_text(yaml.safe_dump({"track": {"process_noise": pn, "meas_sigma_floor": floor}}))
         runs.append(({"process_noise": pn, "meas_sigma_floor": floor, "truth_shift": 0},
                      ["--track-arg=--config", f"--track-arg={cfg}"]))
+    nobox = work / "pets_tune_no_box_cue.yaml"  # the default tracker without the box-bottom cue (body fit too)
+    nobox.write_text(yaml.safe_dump({"estimate": {"box_cue": False}}))
+    runs.append(({"box_cue": False, "truth_shift": 0}, ["--config", str(nobox)]))
     out = []
     for i, (setting, extra) in enumerate(runs):
         js = work / f"pets_tune_{i}.json"
@@ -418,7 +421,10 @@ def main() -> int:
         lines += ["Protocol: the body model is fitted on frames 0-399 only; every setting (tracker parameters, the "
                   "checks below) was chosen on frames 0-399 (`scripts/evaluate_pets.py --tune`), and frames 400-794 "
                   "were scored once with the chosen (default) configuration above. Partly hidden: the annotated box "
-                  "overlaps the lamp post, the sign, or >= 10 % of a closer person's box.", ""]
+                  "overlaps the lamp post, the sign, or >= 10 % of a closer person's box. The wmean/lsq rows use "
+                  "the box-bottom cue (`estimate.box_cue`, default on: the detection box's bottom centre as one more "
+                  "floor point while the legs are seen; its body-model entry fitted on frames 0-399 too); the "
+                  "check 'box_cue false' below is the keypoints-only estimator.", ""]
     if checks:
         lines += ["PETS checks on the training frames 0-399 (`scripts/evaluate_pets.py --tune`, body fitted on the "
                   "same frames, so optimistic in absolute terms; for comparing settings only). Truth shift N: "
@@ -428,9 +434,12 @@ def main() -> int:
                   "|---|---|---|---|---|---|---|"]
         for c in checks:
             st = c["setting"]
-            name = (f"truth shift {st['truth_shift']:+d}" if "process_noise" not in st else
-                    f"process_noise {st['process_noise']:g} m/s^2, meas_sigma_floor {st['meas_sigma_floor']:g} m"
-                    + (" (default)" if (st["process_noise"], st["meas_sigma_floor"]) == PETS_GRID[0] else ""))
+            if "box_cue" in st:
+                name = "default tracker, estimate.box_cue false (keypoints only)"
+            else:
+                name = (f"truth shift {st['truth_shift']:+d}" if "process_noise" not in st else
+                        f"process_noise {st['process_noise']:g} m/s^2, meas_sigma_floor {st['meas_sigma_floor']:g} m"
+                        + (" (default)" if (st["process_noise"], st["meas_sigma_floor"]) == PETS_GRID[0] else ""))
             rr = c["runs"]
             k = next((x for x in rr if x.endswith(" tracked") and not x.startswith("box")), None)
             if k is None:

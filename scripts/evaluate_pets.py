@@ -24,6 +24,9 @@ Protocol:
 Also reported: the same tracks after the offline RTS smoother (``--smooth``), and, untracked, every detection
 with score >= track.high_score estimated alone per frame (both methods), which shows what the tracker adds.
 
+``--config CFG.yaml`` is passed to body fit, track and the per-frame rows (e.g. ``estimate: {box_cue: false}``);
+``--body B.yaml`` skips the fit (experiments; with ``--tune`` only).
+
 Usage: ``python scripts/evaluate_pets.py [--keypoints KP.jsonl] [--workdir runs/pets] [--json OUT.json]``
 """
 
@@ -143,6 +146,13 @@ def subset(src: Path, dst: Path, frames: tuple[int, int]) -> Path:
     return dst
 
 
+CONFIG: Path | None = None  # --config: occpos config YAML for body fit, track and the per-frame rows
+
+
+def _config_args() -> list[str]:
+    return ["--config", str(CONFIG)] if CONFIG is not None else []
+
+
 def fit_body(kp: Path, truth: dict, targets: set, workdir: Path) -> tuple[Path | None, str]:
     tpath = workdir / "truth_fit.csv"
     with open(tpath, "w") as fh:
@@ -153,7 +163,7 @@ def fit_body(kp: Path, truth: dict, targets: set, workdir: Path) -> tuple[Path |
     kfit = subset(kp, workdir / "keypoints_fit.jsonl", FIT_FRAMES)
     out = workdir / "body_pets.yaml"
     cmd = ["occpos", "body", "fit", "--camera", str(CAMERA), "--keypoints", str(kfit), "--truth", str(tpath),
-           "-o", str(out)]
+           "-o", str(out), *_config_args()]
     r = subprocess.run(cmd, capture_output=True, text=True)
     (workdir / "body_fit.log").write_text(r.stdout + r.stderr)
     if r.returncode != 0:
@@ -169,7 +179,7 @@ def track(kp: Path, body: Path | None, method: str, workdir: Path, extra: list[s
 
     out = workdir / f"track_{method}"
     cmd = ["occpos", "track", "--camera", str(CAMERA), "--keypoints", str(kp), "-o", str(out), "--method", method,
-           "--no-map", "--smooth", "-q", *extra]
+           "--no-map", "--smooth", "-q", *_config_args(), *extra]
     if body is not None:
         cmd += ["--body", str(body)]
     r = subprocess.run(cmd, capture_output=True, text=True)
@@ -182,13 +192,13 @@ def track(kp: Path, body: Path | None, method: str, workdir: Path, extra: list[s
 def per_frame_rows(kp: Path, body: Path | None, method: str) -> list[dict]:
     """Untracked: every detection with score >= track.high_score, estimated alone (default height)."""
     from occpos.camera.model import Camera
-    from occpos.config import Config
+    from occpos.config import load_config
     from occpos.estimate.baseline import box_bottom_estimate
     from occpos.estimate.body import BodyModel
     from occpos.estimate.estimator import PositionEstimator
     from occpos.pose.keypoints import iter_keypoints
 
-    cfg = Config()
+    cfg = load_config(CONFIG)
     cam = Camera.load(CAMERA)
     est_cfg = dataclasses.replace(cfg.estimate, method=method) if method in ("wmean", "lsq") else cfg.estimate
     est = PositionEstimator(cam, BodyModel.load(body) if body else BodyModel.default(), est_cfg)
@@ -258,15 +268,19 @@ def main() -> int:
     ap.add_argument("--json", type=Path, help="write the results here as JSON")
     ap.add_argument("--method", default="wmean", help="method under test (wmean | lsq)")
     ap.add_argument("--no-fit", action="store_true", help="use the shipped body model instead of fitting")
+    ap.add_argument("--body", type=Path, help="use this body model YAML instead of fitting (experiments)")
     ap.add_argument("--track-arg", action="append", default=[], help="extra argument for occpos track")
+    ap.add_argument("--config", type=Path, help="occpos config YAML for body fit, track and the per-frame rows "
+                    "(e.g. estimate.box_cue: false)")
     ap.add_argument("--tune", action="store_true", help="evaluate on the fit frames 0-399 instead (for choosing "
                     "tracker parameters without looking at the test frames)")
     ap.add_argument("--truth-shift", type=int, default=0, metavar="N",
                     help="annotation frame f is taken as video frame f + N (fit and evaluation; checks the "
                     "frame alignment of the annotations, use with --tune)")
     args = ap.parse_args()
+    global EVAL_FRAMES, CONFIG
+    CONFIG = args.config
     if args.tune:
-        global EVAL_FRAMES
         EVAL_FRAMES = FIT_FRAMES
     if not (DATA / "video" / "vtest.avi").is_file():
         log(f"PETS data not found under {DATA}")
@@ -282,13 +296,16 @@ def main() -> int:
         targets = {(f + n, i) for f, i in targets}
         all_boxes = {(f + n, i): v for (f, i), v in all_boxes.items()}
     hidden = hidden_set(targets, all_boxes)
-    if args.no_fit:
+    if args.body is not None:
+        body, body_note = args.body, f"given ({args.body})"
+    elif args.no_fit:
         body, body_note = None, "default body model (--no-fit)"
     else:
         body, body_note = fit_body(kp, truth, targets, args.workdir)
     log(f"body: {body_note}")
     keval = subset(kp, args.workdir / "keypoints_eval.jsonl", EVAL_FRAMES)
     results: dict = {"body": body_note, "keypoints": str(kp), "gate_m": GATE, "frames": list(EVAL_FRAMES),
+                     "config": str(CONFIG) if CONFIG else "defaults",
                      "truth_shift": args.truth_shift,
                      "hidden_definition": {"occluders_px": OCCLUDERS, "person_overlap": PERSON_OVERLAP},
                      "evaluator": "occpos.evaluate.trajectory.evaluate_trajectory", "runs": {}}
