@@ -321,3 +321,25 @@ def test_confirmed_first_keeps_the_established_track():
         return tr.last_assignment
     assert play()[0] == 0                       # taken by the tentative track (id 0)
     assert play(confirmed_first=True)[0] == 1   # taken by the confirmed track 1
+
+
+def test_miss_evidence_ends_a_coasting_track_and_an_update_resets_it():
+    """``miss_evidence`` (the fused tracker's negative evidence): the per-frame miss probabilities at a coasting
+    track's position multiply up; below ``min_existence`` the track ends ("not seen"); an update resets it."""
+    tr = make_tracker(image_cost_weight=0.0, max_coast=2.0)
+    tr.miss_evidence = lambda xy: np.full(len(xy), 0.3)
+    tr.min_existence = 0.001                        # 0.3^5 = 0.0024, 0.3^6 = 0.0007: the 6th coasting frame
+    for i in range(5):
+        tr.step(i, i * DT, [make_estimate([0.0, 0.0])])
+    for i in range(5, 10):                           # 5 misses, then seen again: reset
+        tr.step(i, i * DT, [])
+    assert len(tr.tracks) == 1 and tr.tracks[0].existence < 0.01
+    tr.step(10, 1.0, [make_estimate([0.0, 0.0])])
+    assert tr.tracks[0].existence == 1.0
+    alive = [len(tr.step(i, i * DT, [])) for i in range(11, 18)]
+    assert alive == [1, 1, 1, 1, 1, 0, 0]
+    assert tr.summaries()[0]["status"] == "not seen"
+    plain = make_tracker(image_cost_weight=0.0, max_coast=2.0)  # no evidence: coasts for max_coast
+    for i in range(5):
+        plain.step(i, i * DT, [make_estimate([0.0, 0.0])])
+    assert all(len(plain.step(i, i * DT, [])) == 1 for i in range(5, 20))

@@ -103,6 +103,7 @@ class Track:
     hits: int = 1
     updates: int = 1
     predicted_rows: int = 0
+    existence: float = 1.0          # product of the miss probabilities over the current coasting run
     extra: dict = field(default_factory=dict)
     history: list[HistoryStep] = field(default_factory=list)
 
@@ -147,6 +148,10 @@ class Tracker:
                 return HeightFilter(height_cfg)
         self._height_factory = height_factory
         self.in_view = in_view  # (N, 2) floor m -> (N,) bool; a coasting track leaving the view is deleted
+        # (N, 2) floor m -> (N,) probability that a person there was missed this frame (None = no such evidence);
+        # a coasting track whose product over its coasting frames falls below min_existence is deleted
+        self.miss_evidence: Callable[[np.ndarray], np.ndarray] | None = None
+        self.min_existence = 0.0
         self.tracks: list[Track] = []
         self.bank = KalmanBank(cfg.process_noise)  # row k: the Kalman state of self.tracks[k]
         self.finished: list[dict] = []          # summaries of deleted confirmed tracks
@@ -263,6 +268,7 @@ class Tracker:
             t.extra = {k: v for k, v in est.extra.items() if k != "height_measurement" and isinstance(v, _SCALAR)}
             t.hits += 1
             t.updates += 1
+            t.existence = 1.0
             if not t.confirmed and t.hits >= cfg.birth_hits:
                 self._confirm(t)
             self.last_assignment[d] = t.track_id
@@ -274,13 +280,22 @@ class Tracker:
         if self.in_view is not None and coasting:
             seen = self.in_view(self.bank.x[coasting, :2])
             gone = {k for k, v in zip(coasting, seen, strict=True) if not v}
+        if self.miss_evidence is not None and coasting:
+            # the probability that the cameras missed a real person at each coasting track's position, per frame:
+            # multiplied up over the track's coasting frames (reset by an update), the track ends below the bound
+            p = self.miss_evidence(self.bank.x[coasting, :2])
+            for k, pk in zip(coasting, p.tolist(), strict=True):
+                tracks[k].existence *= pk
+                if tracks[k].existence < self.min_existence:
+                    gone.add(k)
         for k, t in enumerate(tracks):
             if k in matched_tracks:
                 keep.append(k)
             elif not t.confirmed:
                 continue                                  # tentative + miss: deleted
             elif k in gone:
-                self._finish(t, "left view")              # predicted out of the camera's view: it walked out
+                # predicted out of the camera's view (it walked out), or the cameras see nobody there
+                self._finish(t, "left view" if t.existence >= self.min_existence else "not seen")
             elif time - t.last_time > cfg.max_coast:
                 self._finish(t)
             else:
