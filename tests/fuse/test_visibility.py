@@ -88,3 +88,28 @@ def test_every_cluster_suspect_does_not_crash():
     cams = {c.name: c for c in ring_cameras(3)}
     ests = [make_estimate([0.0, 0.0], camera="c1", sigma=0.05), make_estimate([-2.0, 2.5], camera="c3", sigma=0.05)]
     assert len(fuse_window(ests, _cfg(), cams, present=["c1", "c3"])) == 2
+
+
+def _vanishing_person(cfg: Config) -> list[int]:
+    """Three cameras see a person at the origin for 1 s, then nobody (they left while in full view): the number
+    of fused track rows per window."""
+    from occpos.fuse.engine import FusionEngine
+    from occpos.fuse.messages import CameraMessage
+
+    cams = {c.name: c for c in ring_cameras(3)}
+    eng = FusionEngine(cfg, cams, fps=10.0, expected=list(cams))
+    for f in range(30):
+        for name in cams:
+            ests = [make_estimate([0.0, 0.0], camera=name, sigma=0.05, frame=f, time=f / 10)] if f < 10 else []
+            eng.push(CameraMessage(name, f, f / 10, ests))
+    return [len(ff.rows) for ff in eng.flush()]
+
+
+def test_fused_track_of_a_person_no_camera_sees_any_more_ends():
+    """Negative evidence for tracks: with three clear views (miss probability 0.335^3 = 0.038 per window) the
+    track is predicted for 2 empty windows and ends on the third (0.038^3 < 0.001), instead of coasting for
+    track.max_coast (2 s, the rest of this run)."""
+    rows = _vanishing_person(_cfg())
+    assert rows[2:12] == [1] * 10 and sum(rows[12:]) == 0
+    coasting = _vanishing_person(_cfg(negative_track_existence=0.0))
+    assert coasting[2:] == [1] * 28

@@ -361,6 +361,8 @@ class FusionEngine:
         t0 = time.thread_time()
         fused = fuse_window(ests, self.cfg, self.cameras, self.body, present=macro.cameras, arrays=arrays)
         t1 = time.thread_time()
+        self.tracker.miss_evidence = self._track_check(ests, macro.cameras)
+        self.tracker.min_existence = self.cfg.fuse.negative_track_existence
         rows = self.tracker.step(macro.index, macro.time, fused)
         self._attach_cameras(rows, fused)
         t2 = time.thread_time()
@@ -368,6 +370,39 @@ class FusionEngine:
         self.stage_s["track"] += t2 - t1
         self.frames += 1
         return FusedFrame(macro, fused, rows)
+
+    def _track_check(self, ests: list[PersonEstimate], present: list[str]) -> Any:
+        """The tracker's ``miss_evidence`` for this window (None when off): per coasting track, the probability
+        that the cameras with a message in the window all missed a person at its predicted position, with the
+        model of the single-camera clusters' negative evidence (visibility.py: in view, large enough, nobody
+        detected within ``negative_radius``, unknown occluders with ``negative_occlusion``). The tracker ends a
+        track whose product over its coasting windows falls below ``fuse.negative_track_existence``: a person
+        who left (or never was) while the cameras watch the spot stops being predicted there for
+        ``track.max_coast`` (2 s)."""
+        fc = self.cfg.fuse
+        if not (fc.negative_track_existence > 0 and fc.negative_evidence and self.cameras and present):
+            return None
+        from occpos.fuse.visibility import DEFAULT_HEIGHT, NegativeEvidence, detection_probability
+
+        ne = NegativeEvidence.from_config(fc)
+        exy = np.array([e.xy for e in ests], float).reshape(-1, 2)
+        ecam = np.array([e.camera for e in ests])
+
+        def plausible(xy: np.ndarray) -> np.ndarray:
+            """(T, 2) predicted floor positions m -> (T,) probability that every present camera missed a
+            person there (1 where none has it in view or one detects someone near)."""
+            miss = np.ones(len(xy))
+            for c in present:
+                cam = self.cameras.get(c)
+                if cam is None or not cam.has_pose:
+                    continue
+                pd = detection_probability(cam, xy, np.full(len(xy), DEFAULT_HEIGHT), ne)
+                mine = exy[ecam == c]
+                near = (np.linalg.norm(xy[:, None] - mine[None], axis=-1) <= ne.radius).any(axis=1) \
+                    if len(mine) else np.zeros(len(xy), bool)
+                miss *= np.where(near, 1.0, 1.0 - pd * (1.0 - ne.occlusion))
+            return miss
+        return plausible
 
     @staticmethod
     def _attach_cameras(rows: list[Any], fused: list[PersonEstimate]) -> None:
