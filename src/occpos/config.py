@@ -176,10 +176,10 @@ class FuseConfig:
     negative_weak_existence: float = p(0.15, "-", "negative evidence: a weak (anchor_sigma) suspect is dropped "
                                        "even unexplained when its miss probability is below this (0.15: two clear "
                                        "views see nobody; one view is 0.34; 0 = off)")
-    negative_track_existence: float = p(0.001, "-", "negative evidence for tracks: a coasting fused track ends "
+    negative_track_existence: float = p(1e-5, "-", "negative evidence for tracks: a coasting fused track ends "
                                         "when the product of the per-window miss probabilities at its predicted "
-                                        "position falls below this (0.001: predicted for 6 windows with one clear "
-                                        "view, 2 with three; chosen of 0.01 / 0.001 on the two bench scenes, "
+                                        "position falls below this (1e-5: predicted for 10 windows with one clear "
+                                        "view, 3 with three; chosen of 1e-2 .. 1e-6 on the two bench scenes, "
                                         "measured; 0 = off)")
     sync_reference: str = p("frame", "-", "Algorithm 1 row 20: 'frame' centres the next window one frame after "
                             "the group's mean time; 'seed' = max(times) + window as printed in seed 000")

@@ -107,9 +107,9 @@ def _vanishing_person(cfg: Config) -> list[int]:
 
 def test_fused_track_of_a_person_no_camera_sees_any_more_ends():
     """Negative evidence for tracks: with three clear views (miss probability 0.335^3 = 0.038 per window) the
-    track is predicted for 2 empty windows and ends on the third (0.038^3 < 0.001), instead of coasting for
-    track.max_coast (2 s, the rest of this run)."""
+    track is predicted for 3 empty windows and ends on the fourth (0.038^4 < 1e-5 < 0.038^3), instead of
+    coasting for track.max_coast (2 s, the rest of this run)."""
     rows = _vanishing_person(_cfg())
-    assert rows[2:12] == [1] * 10 and sum(rows[12:]) == 0
+    assert rows[2:13] == [1] * 11 and sum(rows[13:]) == 0
     coasting = _vanishing_person(_cfg(negative_track_existence=0.0))
     assert coasting[2:] == [1] * 28
