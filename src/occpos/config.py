@@ -86,8 +86,9 @@ class EstimateConfig:
                       "box_bottom entry; only while the legs are seen: box_cue_tolerance)")
     box_cue_tolerance: float = p(0.05, "-", "box cue only when the lowest confident ankle row is within this x box "
                                  "height of where an upright person standing on the box bottom has it (PETS "
-                                 "frames 0-399: keeps 2151 of 2169 legs-seen boxes, 1st-99th percentile "
-                                 "-0.025..+0.046; the 18 dropped were 0.36 m off vs 0.15, measured)")
+                                 "frames 0-399, fitted body: keeps 2141 of 2169 legs-seen boxes, 1st-99th "
+                                 "percentile -0.022..+0.050, the 28 dropped 0.29 m off vs 0.15; tracked MODP "
+                                 "0.723 / 0.724 / 0.725 at 0.03 / 0.05 / 0.08: the tight end kept for occlusion)")
 
 
 @dataclass
