@@ -23,8 +23,8 @@ import numpy as np
 from occpos.camera.model import Camera
 from occpos.errors import InputError
 from occpos.estimate.records import PersonEstimate
-from occpos.fuse.cluster import cluster_arrays
-from occpos.fuse.fusion import JointBody, fuse_groups, fuse_joint
+from occpos.fuse.cluster import cluster_arrays, distance_matrix
+from occpos.fuse.fusion import JointBody, fuse_groups, fuse_joint, inv2
 from occpos.fuse.messages import CameraMessage, EstimateArrays
 from occpos.fuse.sync import MacroMessage, TimeSync
 from occpos.track.association import weak_detections
@@ -137,8 +137,6 @@ def cluster_anchored(xy: np.ndarray, cov: np.ndarray, cams: np.ndarray, weak: np
     camera's place in the wrong person's cluster, pushing that camera's precise estimate out into a duplicate
     cluster, and two such estimates of different people from two cameras form a ghost cluster.
     """
-    from occpos.fuse.cluster import distance_matrix
-
     cut, maxd = fc.cluster_distance, fc.max_distance
     dist = distance_matrix(xy, cov, cams, maxd)
     ia, iw = np.flatnonzero(~weak), np.flatnonzero(weak)
@@ -146,8 +144,6 @@ def cluster_anchored(xy: np.ndarray, cov: np.ndarray, cams: np.ndarray, weak: np
     if fc.reattach:
         ga = reattach_singletons(ga, xy[ia], cov[ia], cams[ia], cut, maxd)
     groups = [ia[g].tolist() for g in ga]
-    from occpos.fuse.fusion import inv2
-
     info = inv2(cov)
     P = inv2(np.stack([info[g].sum(axis=0) for g in groups]))                     # (G, 2, 2) fused covariances
     m = np.einsum("gij,gj->gi", P, np.stack([np.einsum("nij,nj->i", info[g], xy[g]) for g in groups]))
@@ -202,8 +198,6 @@ def reattach_singletons(groups: list[list[int]], xy: np.ndarray, cov: np.ndarray
     singles = [g[0] for g in groups if len(g) == 1]
     if not multi or not singles:
         return groups
-    from occpos.fuse.fusion import inv2
-
     info = inv2(cov)
     P = inv2(np.stack([info[g].sum(axis=0) for g in multi]))                      # (G, 2, 2) fused covariances
     m = np.einsum("gij,gj->gi", P, np.stack([np.einsum("nij,nj->i", info[g], xy[g]) for g in multi]))
