@@ -189,6 +189,17 @@ def test_cli_body_show(capsys):
     assert main(["body", "show"]) == 0
     out = capsys.readouterr().out
     assert "left_ankle" in out and "weight" in out
+    box = [ln for ln in out.splitlines() if ln.startswith("box_bottom")]
+    shipped = BodyModel.default()
+    assert box and f"{shipped.box_weight:7.3f}" in box[0] and f"{shipped.box_sigma * 1000:7.1f}" in box[0]
+
+
+def test_cli_body_show_without_box_entry(tmp_path, capsys):
+    body = BodyModel.default()
+    body.box_weight = 0.0           # saved without a box_bottom entry: the cue is off for this model
+    body.save(tmp_path / "b.yaml")
+    assert main(["body", "show", str(tmp_path / "b.yaml")]) == 0
+    assert "no entry: the box-bottom cue is off" in capsys.readouterr().out
 
 
 def test_association_two_people_and_a_ghost(thesis_camera):
