@@ -127,7 +127,7 @@ def accuracy(args: argparse.Namespace) -> dict:
     from occpos.fuse.node import CameraPipeline
     from occpos.simulate import run_scene
 
-    scene = args.scene or wildtrack_scene(args.duration)
+    scene = args.scene or wildtrack_scene(args.duration, seed=args.paths_seed)
     t0 = time.perf_counter()
     res = run_scene(scene, seed=args.seed)
     body = BodyModel.default()
@@ -404,7 +404,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("what", choices=["accuracy", "throughput", "mqtt", "scaling"])
     ap.add_argument("--duration", type=float, default=30.0, help="scene length (s)")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0,
+                    help="simulation seed: body proportions, keypoint noise, misses, false positives")
+    ap.add_argument("--paths-seed", type=int, default=0,
+                    help="accuracy: seed of the built-in scene's walking paths and speeds (hold-out scenes: != 0)")
     ap.add_argument("--scene", default=None, help="scene YAML instead of the built-in WILDTRACK scene")
     ap.add_argument("--frames", type=int, default=3000)
     ap.add_argument("--cameras", type=int, default=10)
