@@ -55,6 +55,19 @@ POSE_IMGSZ = (1280, 960)  # px, issue 4 section 6
 # Static occluders in View_001 pixels [x0, y0, x1, y1], read off frame 0 with a 50 px grid (measured here):
 OCCLUDERS = {"lamp_post": (420, 55, 439, 394), "sign": (412, 200, 446, 245)}
 PERSON_OVERLAP = 0.10     # fraction of a box's area covered by a closer person's box to call it hidden
+CAMERA_CENTER = np.zeros(3)  # set in main() from CAMERA
+MATCH_ERRORS: list[dict] = []  # per evaluate() call: (frame, person id) -> matched error (x, y) m
+
+
+def shared_error(a: dict, b: dict) -> dict:
+    """Correlation (per axis) of two runs' matched errors on the (frame, person) pairs both matched: near 1 means
+    the two estimators make the same error, i.e. the error is in what they are compared with."""
+    keys = sorted(set(a) & set(b))
+    if len(keys) < 3:
+        return {}
+    ea, eb = np.array([a[k] for k in keys], float), np.array([b[k] for k in keys], float)
+    return {"n": len(keys), "corr_x": float(np.corrcoef(ea[:, 0], eb[:, 0])[0, 1]),
+            "corr_y": float(np.corrcoef(ea[:, 1], eb[:, 1])[0, 1])}
 
 
 def log(msg: str) -> None:
@@ -240,6 +253,47 @@ def drop_dont_care(rows: list[dict], truth: dict, targets: set) -> tuple[list[di
     return [r for k, r in enumerate(rows) if k not in drop], len(drop)
 
 
+SLOW_WINDOW = 7           # frames (1 s at 7 fps): the moving average that splits slow from fast error
+
+
+def error_structure(matches: dict, truth: dict, camera_center: np.ndarray, window: int = SLOW_WINDOW) -> dict:
+    """Where the matched error lives: per-match error vectors (estimate - truth; ``matches`` of
+    ``evaluate_trajectory``, truth positions looked up by (frame, id)) -> mean |.| of (a) each (track, person)
+    pair's constant offset (pairs with >= 10 matches), (b) the slow part (centred ``window``-frame moving
+    average along each pair, offset included) and (c) the fast rest (error - slow part); and the RMS along /
+    across the camera's horizontal viewing ray. A slow part that two independent estimators share points at
+    the truth (the annotations are interpolated between key frames and smoothed), not at jitter a filter could
+    remove.
+    """
+    e = np.c_[np.asarray(matches["ex"], float), np.asarray(matches["ey"], float)]          # (M, 2) m
+    if len(e) == 0:
+        return {}
+    frame = np.asarray(matches["frame"], np.int64)
+    gts = [int(g) for g in matches["gt"]]
+    pair = np.array([f"{t}|{g}" for t, g in zip(matches["track"], gts, strict=True)])
+    const, slow = np.zeros_like(e), np.zeros_like(e)
+    ker = np.ones(window) / window
+    for key in np.unique(pair):
+        idx = np.flatnonzero(pair == key)
+        idx = idx[np.argsort(frame[idx], kind="stable")]
+        const[idx] = e[idx].mean(axis=0) if len(idx) >= 10 else e[idx]
+        if len(idx) >= window:
+            pad = np.pad(e[idx], ((window // 2, window - 1 - window // 2), (0, 0)), mode="edge")
+            slow[idx] = np.c_[np.convolve(pad[:, 0], ker, "valid"), np.convolve(pad[:, 1], ker, "valid")]
+        else:
+            slow[idx] = e[idx]
+    g = np.array([truth[(int(f), i)] for f, i in zip(frame, gts, strict=True)], float)   # (M, 2) m
+    u = g - np.asarray(camera_center, float)[:2]
+    u /= np.linalg.norm(u, axis=1, keepdims=True)                                          # horizontal ray
+    along, across = (e * u).sum(axis=1), e[:, 0] * u[:, 1] - e[:, 1] * u[:, 0]
+    return {"pairs": int(len(np.unique(pair))), "mean_error": float(np.linalg.norm(e, axis=1).mean()),
+            "pair_offset": float(np.linalg.norm(const, axis=1).mean()),
+            "slow": float(np.linalg.norm(slow, axis=1).mean()),
+            "fast": float(np.linalg.norm(e - slow, axis=1).mean()),
+            "along_ray_rms": float(np.sqrt(np.mean(along ** 2))),
+            "across_ray_rms": float(np.sqrt(np.mean(across ** 2)))}
+
+
 def evaluate(rows: list[dict], truth: dict, targets: set, hidden: dict) -> dict:
     from occpos.evaluate.trajectory import evaluate_trajectory
 
@@ -255,6 +309,9 @@ def evaluate(rows: list[dict], truth: dict, targets: set, hidden: dict) -> dict:
     for k in ("mean_error", "median_error", "p90_error", "max_error", "MOTA", "IDSW", "IDF1"):
         if k in res:
             out[k] = res[k]
+    out["structure"] = error_structure(m, truth, CAMERA_CENTER)
+    MATCH_ERRORS.append({(int(f), int(g)): (x, y) for f, g, x, y in zip(m["frame"], m["gt"], m["ex"], m["ey"],
+                                                                        strict=True)})
     out.update({"dont_care_removed": n_drop, "hidden_N": len(hid), "hidden_recall": len(d_h) / max(len(hid), 1),
                 "hidden_mean_error": float(np.mean(d_h)) if len(d_h) else float("nan"),
                 "hidden_MODP": float(np.mean(1 - d_h / GATE)) if len(d_h) else float("nan")})
@@ -278,8 +335,11 @@ def main() -> int:
                     help="annotation frame f is taken as video frame f + N (fit and evaluation; checks the "
                     "frame alignment of the annotations, use with --tune)")
     args = ap.parse_args()
-    global EVAL_FRAMES, CONFIG
+    global EVAL_FRAMES, CONFIG, CAMERA_CENTER
     CONFIG = args.config
+    from occpos.camera.model import Camera
+
+    CAMERA_CENTER = Camera.load(CAMERA).center
     if args.tune:
         EVAL_FRAMES = FIT_FRAMES
     if not (DATA / "video" / "vtest.avi").is_file():
@@ -316,12 +376,30 @@ def main() -> int:
         results["runs"][f"{method} tracked + RTS (offline)"] = evaluate(smoothed, truth, targets, hidden)
         results["runs"][f"{method} per-frame"] = evaluate(per_frame_rows(keval, body, method), truth, targets,
                                                           hidden)
+    # MATCH_ERRORS: tracked, RTS, per-frame for the method, then the same three for box
+    shared = {kind: shared_error(MATCH_ERRORS[i], MATCH_ERRORS[i + 3]) for i, kind in
+              enumerate(("tracked", "tracked + RTS (offline)", "per-frame"))} if len(MATCH_ERRORS) == 6 else {}
+    results["shared_error"] = {f"{args.method} vs box, {k}": v for k, v in shared.items()}
     hdr = "| run | MODA | MODP | precision | recall | mean err (m) | hidden recall | hidden err (m) |"
     lines = [hdr, "|" + "---|" * 8]
     for name, r in results["runs"].items():
         lines.append(f"| {name} | {r['MODA']:.3f} | {r['MODP']:.3f} | {r['precision']:.3f} | {r['recall']:.3f} | "
                      f"{r.get('mean_error', float('nan')):.3f} | {r['hidden_recall']:.3f} | "
                      f"{r['hidden_mean_error']:.3f} |")
+    lines += ["", f"Error structure (matched errors; slow = {SLOW_WINDOW}-frame moving average along each (track, "
+              "person) pair, fast = the rest; mean |.| m):", "",
+              "| run | mean err | pair offset | slow part | fast part | along-ray RMS | across-ray RMS |",
+              "|" + "---|" * 7]
+    for name, r in results["runs"].items():
+        st = r.get("structure") or {}
+        if st and "per-frame" not in name:  # per-frame rows have no tracks: no pairs to split
+            lines.append(f"| {name} | {st['mean_error']:.3f} | {st['pair_offset']:.3f} | {st['slow']:.3f} | "
+                         f"{st['fast']:.3f} | {st['along_ray_rms']:.3f} | {st['across_ray_rms']:.3f} |")
+    if results["shared_error"]:
+        lines += ["", "Shared error: correlation of the matched errors of the two methods on the (frame, person) pairs "
+                  "both matched (x / y):", ""]
+        lines += [f"- {k}: {v['corr_x']:.2f} / {v['corr_y']:.2f} (n {v['n']})"
+                  for k, v in results["shared_error"].items() if v]
     table = "\n".join(lines)
     results["table"] = table
     print(f"body: {body_note}; hidden target-frames: {next(iter(results['runs'].values()))['hidden_N']}")
