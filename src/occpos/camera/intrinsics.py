@@ -23,6 +23,7 @@ from occpos.atomic import write_text_atomic
 from occpos.camera.board import DEFAULT_SUBPIX_HALF, Board, board_edge_width, detect_corners, to_gray
 from occpos.camera.model import Camera
 from occpos.errors import CalibrationError, InputError, SourceError
+from occpos.jsonable import jsonable
 
 IMAGE_EXTS = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm"}
 VIDEO_EXTS = {".avi", ".mp4", ".mkv", ".mov", ".webm", ".m4v", ".mpg", ".mpeg", ".ts", ".wmv", ".mjpg"}
@@ -411,27 +412,11 @@ def _flag_names(flags: int) -> list[str]:
 
 
 # ------------------------------------------------------------------ output
-def plain(obj: Any) -> Any:
-    """numpy / tuples -> JSON-ready Python (NaN and inf -> None)."""
-    if isinstance(obj, np.ndarray):
-        return plain(obj.tolist())
-    if isinstance(obj, (np.floating, float)):
-        v = float(obj)
-        return v if np.isfinite(v) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    if isinstance(obj, dict):
-        return {str(k): plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [plain(v) for v in obj]
-    return obj
-
-
 def write_json(path: Path, data: Any) -> None:
-    """Write JSON atomically (temp + rename); numpy values become plain numbers/lists, NaN becomes null."""
-    write_text_atomic(path, json.dumps(plain(data), indent=2, allow_nan=False, default=str) + "\n")
+    """Write JSON atomically (temp + rename); numpy values become plain numbers/lists, NaN becomes null, keys and
+    any other object strings."""
+    write_text_atomic(path, json.dumps(jsonable(data, unknown="str", nonfinite="null", str_keys=True), indent=2,
+                                       allow_nan=False) + "\n")
 
 
 def _debug_name(label: str, used: set[str]) -> str:

@@ -3,34 +3,22 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from occpos.atomic import write_text_atomic
+from occpos.jsonable import jsonable
 
 
-def _clean(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items() if not str(k).startswith("_") and k != "matches"}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, (np.floating, float)):
-        v = float(obj)
-        return None if not math.isfinite(v) else round(v, 6)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
+def _internal_key(key: str) -> bool:
+    """Keys left out of the JSON reports: ``_private`` ones and the per-frame ``matches`` list."""
+    return key.startswith("_") or key == "matches"
 
 
 def write_json(obj: Any, path: Path) -> Path:
-    return write_text_atomic(path, json.dumps(_clean(obj), indent=2) + "\n")
+    """The report as JSON: floats rounded to 6 decimals, NaN/inf -> null, keys as strings, internal keys left out."""
+    return write_text_atomic(path, json.dumps(jsonable(obj, unknown="raise", nonfinite="null", ndigits=6,
+                                                       str_keys=True, drop_key=_internal_key), indent=2) + "\n")
 
 
 def _f(v: float, nd: int = 3) -> str:

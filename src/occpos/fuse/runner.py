@@ -28,6 +28,7 @@ from occpos.camera.model import Camera
 from occpos.errors import InputError, SourceError
 from occpos.fuse.engine import FusedFrame, FusionEngine
 from occpos.fuse.messages import CameraMessage, MessageError, decode_estimates, encode_estimates, encode_tracks
+from occpos.jsonable import jsonable
 
 log = logging.getLogger("occpos.fuse")
 
@@ -36,15 +37,8 @@ _LOG_FIRST_ERRORS = 10   # malformed messages logged one by one, then every 100t
 
 
 def write_json_atomic(path: Path, obj: Any) -> None:
-    write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=True, default=_default) + "\n")
-
-
-def _default(o: Any) -> Any:
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    return str(o)
+    """summary.json: NumPy values as numbers/lists, NaN written as NaN, any other object as ``str(o)``."""
+    write_text_atomic(path, json.dumps(jsonable(obj, unknown="str"), indent=2, sort_keys=True) + "\n")
 
 
 class FusedOutput:

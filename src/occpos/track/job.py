@@ -21,6 +21,7 @@ import numpy as np
 
 from occpos.atomic import write_text_atomic
 from occpos.errors import InputError, OccposError, SourceError
+from occpos.jsonable import jsonable
 
 
 @dataclass
@@ -65,17 +66,8 @@ def _versions() -> dict:
 
 
 def _write_json(path: Path, data: dict) -> None:
-    write_text_atomic(path, json.dumps(data, indent=2, default=_json_default) + "\n")
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(type(o).__name__)
+    """summary.json: NumPy values as numbers/lists, paths as strings, NaN written as NaN; other objects: TypeError."""
+    write_text_atomic(path, json.dumps(jsonable(data, unknown="raise"), indent=2) + "\n")
 
 
 class _Timer:
