@@ -33,6 +33,8 @@ import sys
 import time
 from pathlib import Path
 
+from occpos.atomic import write_text_atomic
+
 REPO = Path(__file__).resolve().parents[1]
 SCENES = ["thesis_static", "thesis_occluded", "thesis_walk", "crossing", "wildtrack_multicam"]
 LANDMARK_SCENES = {"thesis_static", "thesis_occluded"}
@@ -290,9 +292,35 @@ def pets_checks(work: Path) -> list[dict]:
         if r.returncode or not js.is_file():
             log(f"PETS check {setting} failed (rc {r.returncode})")
             continue
-        out.append({"setting": setting, "runs": json.loads(js.read_text())["runs"]})
+        res = json.loads(js.read_text())
+        out.append({"setting": setting, "runs": res["runs"], "shared_error": res.get("shared_error", {})})
         log(f"PETS check {setting}: done")
     return out
+
+
+def pets_error_note(checks: list[dict]) -> list[str]:
+    """Markdown lines: where the keypoints-only estimator's tracked error on frames 0-399 lives (slow / fast,
+    evaluate_pets.error_structure) and how much of it the box method shares (the 'box_cue false' check)."""
+    c = next((c for c in checks if c["setting"].get("box_cue") is False), None)
+    if c is None:
+        return []
+    k = next((x for x in c["runs"] if x.endswith(" tracked") and not x.startswith("box")), None)
+    st, bx = (c["runs"].get(k) or {}).get("structure"), (c["runs"].get("box tracked") or {}).get("structure")
+    sh = c.get("shared_error") or {}
+    m = k[: -len(" tracked")] if k else ""
+    tr, rts = sh.get(f"{m} vs box, tracked"), sh.get(f"{m} vs box, tracked + RTS (offline)")
+    if not (st and bx and tr and rts):
+        return []
+    return [f"Where the error lives (frames 0-399, keypoints only, `evaluate_pets.py --tune` error-structure "
+            f"table): tracked mean error {st['mean_error']:.3f} m, of which the slow part (1 s moving average "
+            f"along each track-person pair) is {st['slow']:.3f} m and the fast rest {st['fast']:.3f} m (box "
+            f"method: {bx['slow']:.3f} / {bx['fast']:.3f} m). The keypoint and the box method's tracked errors "
+            f"correlate at r = {tr['corr_x']:.2f} / {tr['corr_y']:.2f} (x / y; {rts['corr_x']:.2f} / "
+            f"{rts['corr_y']:.2f} after RTS). Two estimators from different image cues share a slow error that "
+            "no filter removes; the annotations were placed on key frames, interpolated and smoothed (the "
+            "dataset's README, OpenTraj), so that shared slow error is most likely the truth's (not proven: both cues "
+            "come from one network, which could err slowly in the same way). MODP >= 0.75 needs a mean matched "
+            "error <= 0.125 m.", ""]
 
 
 def main() -> int:
@@ -450,10 +478,9 @@ def main() -> int:
                          f"{t['hidden_recall']:.3f} | {s_.get('MODP', float('nan')):.3f} | "
                          f"{f.get('MODP', float('nan')):.3f} |")
         lines.append("")
+        lines += pets_error_note(checks)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.out.with_suffix(".tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    tmp.replace(args.out)
+    write_text_atomic(args.out, "\n".join(lines) + "\n")
     print("\n".join(lines))
     log(f"wrote {args.out} ({time.time() - t0:.0f} s)")
     return 0
