@@ -261,7 +261,10 @@ def test_cli_pose_interrupt_leaves_complete_file(tmp_path):
     out = tmp_path / "kp.jsonl"
     proc = subprocess.Popen([sys.executable, "-m", "occpos.cli", "pose", str(video), "-o", str(out), "--imgsz",
                              "320x256"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+                            env=dict(os.environ, PYTHONUNBUFFERED="1"),
+                            # a suite started in the background of a non-interactive shell inherits SIGINT =
+                            # ignored, and Python then keeps ignoring it: give the child the default back
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and (not out.exists() or out.read_text().count("\n") < 3):
         time.sleep(0.1)
