@@ -153,3 +153,38 @@ def test_vague_estimates_alone_still_form_clusters():
     assert len(out) == 2
     fused = min(out, key=lambda o: np.linalg.norm(o.xy - [1.0, 1.0]))
     assert fused.extra["members"] == 2 and np.linalg.norm(fused.xy - [1.0, 1.0]) < 0.05
+
+
+def _greedy_reference(m2, cand_cams, limit):
+    """The sequential rule _assign_most_certain replaces: most certain first, nearest group, one per camera."""
+    target = np.full(m2.shape[0], -1)
+    taken = set()
+    for k in np.argsort(m2.min(axis=1), kind="stable"):
+        g = int(np.argmin(m2[k]))
+        if m2[k, g] <= limit and (g, int(cand_cams[k])) not in taken:
+            target[k] = g
+            taken.add((g, int(cand_cams[k])))
+    return target
+
+
+def test_assign_most_certain_equals_the_sequential_rule():
+    from occpos.fuse.engine import _assign_most_certain
+
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        W, G, C = rng.integers(0, 9), rng.integers(1, 6), rng.integers(1, 4)
+        m2 = rng.choice([0.5, 1.0, 2.0, 9.0, 30.0, np.inf], size=(W, G)) if rng.random() < 0.3 \
+            else rng.exponential(10.0, size=(W, G))          # ties (first case) and continuous distances
+        m2[rng.random((W, G)) < 0.2] = np.inf
+        cams = rng.integers(0, C, size=W)
+        np.testing.assert_array_equal(_assign_most_certain(m2, cams, 25.0), _greedy_reference(m2, cams, 25.0))
+
+
+def test_assign_most_certain_one_per_camera_and_group():
+    from occpos.fuse.engine import _assign_most_certain
+
+    m2 = np.array([[1.0, 4.0], [0.5, 9.0], [2.0, 1.5], [0.1, np.inf]])
+    cams = np.array([0, 0, 0, 1])
+    # candidates 0 and 1 (camera 0) both want group 0: the more certain (1) wins, 0 does not fall back to group 1
+    assert _assign_most_certain(m2, cams, 25.0).tolist() == [-1, 0, 1, 0]
+    assert _assign_most_certain(m2, cams, 0.2).tolist() == [-1, -1, -1, 0]

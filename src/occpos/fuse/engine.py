@@ -124,6 +124,39 @@ def fuse_window(estimates: list[PersonEstimate], cfg: Any, cameras: dict[str, Ca
     return out
 
 
+def _cameras_present(groups: list[list[int]], cams: np.ndarray) -> np.ndarray:
+    """(G, n_cameras) bool: which cameras each group holds; ``cams`` (N,) integer camera codes."""
+    has = np.zeros((len(groups), int(cams.max()) + 1 if cams.size else 1), bool)
+    sizes = np.fromiter((len(g) for g in groups), int, len(groups))
+    if sizes.sum():
+        has[np.repeat(np.arange(len(groups)), sizes), cams[np.concatenate(groups).astype(int)]] = True
+    return has
+
+
+def _assign_most_certain(m2: np.ndarray, cand_cams: np.ndarray, limit: float) -> np.ndarray:
+    """Each candidate's nearest group, if within ``limit`` and it is the most certain candidate of its camera
+    for that group: (W, G) squared distances (inf = not allowed), (W,) camera codes -> (W,) group index or -1.
+
+    The same as taking the candidates one by one, most certain (smallest nearest distance) first, each joining
+    its nearest group unless that group already took one of its camera — a candidate never falls back to its
+    second-nearest group, so the order only matters within a (group, camera) pair, and the winner there is the
+    one with the smallest distance (ties: the lower index).
+    """
+    W = m2.shape[0]
+    target = np.full(W, -1)
+    if W == 0 or m2.shape[1] == 0:
+        return target
+    best = np.argmin(m2, axis=1)
+    val = m2[np.arange(W), best]
+    order = np.lexsort((np.arange(W), val))                                       # most certain first
+    order = order[val[order] <= limit]
+    pair = best[order] * (int(cand_cams.max()) + 1) + cand_cams[order]
+    _, first = np.unique(pair, return_index=True)                                  # first = most certain
+    win = order[first]
+    target[win] = best[win]
+    return target
+
+
 def cluster_anchored(xy: np.ndarray, cov: np.ndarray, cams: np.ndarray, weak: np.ndarray,
                      fc: Any) -> tuple[list[list[int]], np.ndarray]:
     """Clustering in two stages: the anchors (``~weak``) are clustered (and reattached) on their own, then each
@@ -149,18 +182,12 @@ def cluster_anchored(xy: np.ndarray, cov: np.ndarray, cams: np.ndarray, weak: np
     m = np.einsum("gij,gj->gi", P, np.stack([np.einsum("nij,nj->i", info[g], xy[g]) for g in groups]))
     d = xy[iw][:, None, :] - m[None, :, :]                                        # (W, G, 2)
     m2 = np.einsum("wgi,wgij,wgj->wg", d, inv2(cov[iw][:, None] + P[None, :]), d)
-    has = np.zeros((len(groups), int(cams.max()) + 1), bool)                      # (G, cameras) present
-    for k, g in enumerate(groups):
-        has[k, cams[g]] = True
+    has = _cameras_present(groups, cams)                                           # (G, cameras)
     m2[(np.linalg.norm(d, axis=-1) > maxd) | has[:, cams[iw]].T | ~np.isfinite(m2)] = np.inf
-    left = []
-    for k in np.argsort(m2.min(axis=1), kind="stable"):                           # most certain first
-        g = int(np.argmin(m2[k]))
-        if m2[k, g] <= cut * cut and not has[g, cams[iw[k]]]:
-            groups[g].append(int(iw[k]))
-            has[g, cams[iw[k]]] = True
-        else:
-            left.append(int(iw[k]))
+    target = _assign_most_certain(m2, cams[iw], cut * cut)
+    for k in np.flatnonzero(target >= 0).tolist():                                # list building only
+        groups[target[k]].append(int(iw[k]))
+    left = iw[target < 0].tolist()
     if left:
         lw = np.array(sorted(left))
         gw, _ = cluster_arrays(xy[lw], cov[lw], cams[lw], cut, maxd)
@@ -205,18 +232,12 @@ def reattach_singletons(groups: list[list[int]], xy: np.ndarray, cov: np.ndarray
     S = cov[singles][:, None] + P[None, :]
     m2 = np.einsum("sgi,sgij,sgj->sg", d, inv2(S), d)
     euclid = np.linalg.norm(d, axis=-1)
-    has_cam = np.array([[cams[i] in set(cams[g].tolist()) for g in multi] for i in singles])
-    m2[(euclid > max_distance) | has_cam | ~np.isfinite(m2)] = np.inf
+    m2[(euclid > max_distance) | _cameras_present(multi, cams)[:, cams[singles]].T | ~np.isfinite(m2)] = np.inf
+    target = _assign_most_certain(m2, cams[singles], cut * cut)
     out = [list(g) for g in multi]
-    taken: dict[int, set] = {}
-    rest = []
-    for k in np.argsort(m2.min(axis=1)):                                            # most certain first
-        i, gi = singles[k], int(np.argmin(m2[k]))
-        if m2[k, gi] <= cut * cut and cams[i] not in taken.setdefault(gi, set()):
-            out[gi].append(i)
-            taken[gi].add(cams[i])
-        else:
-            rest.append([i])
+    for k in np.flatnonzero(target >= 0).tolist():                                # list building only
+        out[target[k]].append(singles[k])
+    rest = [[singles[k]] for k in np.flatnonzero(target < 0).tolist()]
     return sorted([sorted(g) for g in out] + rest, key=lambda g: g[0])
 
 
