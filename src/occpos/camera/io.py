@@ -25,24 +25,10 @@ import numpy as np
 
 from occpos.camera.model import Camera
 from occpos.errors import InputError
+from occpos.jsonable import jsonable
 
 FORMAT_TAG = "occpos-camera/1"
 _OCCPOS_KEYS = {"format", "name", "image_size", "K", "dist", "rvec", "tvec", "calibration"}
-
-
-def _plain(obj: Any) -> Any:
-    """numpy -> plain Python for YAML/JSON."""
-    if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
-    if isinstance(obj, (np.floating,)):
-        return float(obj)
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    return obj
 
 
 def _matrix(value: Any, shape: tuple[int, ...] | None, path: Path, key: str) -> np.ndarray:
@@ -150,14 +136,14 @@ def camera_to_dict(cam: Camera) -> dict:
         "format": FORMAT_TAG,
         "name": cam.name,
         "image_size": list(cam.image_size),
-        "K": _plain(cam.K),
-        "dist": _plain(cam.dist),
+        "K": jsonable(cam.K),
+        "dist": jsonable(cam.dist),
     }
     if cam.has_pose:
-        d["rvec"] = _plain(cam.rvec)
-        d["tvec"] = _plain(cam.tvec)
+        d["rvec"] = jsonable(cam.rvec)
+        d["tvec"] = jsonable(cam.tvec)
     if cam.calibration:
-        d["calibration"] = _plain(cam.calibration)
+        d["calibration"] = jsonable(cam.calibration, str_keys=True)
     return d
 
 

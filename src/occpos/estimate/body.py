@@ -32,6 +32,7 @@ import numpy as np
 
 from occpos.atomic import write_text_atomic
 from occpos.errors import InputError
+from occpos.jsonable import jsonable
 from occpos.pose.schema import COCO17, INDEX, NUM_KEYPOINTS
 
 FORMAT_TAG = "occpos-body/1"
@@ -175,7 +176,7 @@ class BodyModel:
             d["box_bottom"] = {"bias": [round(float(v), 5) for v in self.box_bias],
                                "sigma": round(self.box_sigma, 5), "weight": round(self.box_weight, 5)}
         if self.meta:
-            d["fit"] = _plain(self.meta)
+            d["fit"] = jsonable(self.meta, str_keys=True)
         return d
 
     def save(self, path: str | Path, header: str = "") -> None:
@@ -235,15 +236,3 @@ def _box_entry(e: Any, where: str) -> tuple[np.ndarray, float, float]:
     return (np.array(_bias(e.get("bias", [0.0, 0.0]), f"{where}.bias")),
             _number(e.get("sigma", _BOX_SIGMA_DEFAULT), f"{where}.sigma", 1e-4, 5.0),
             _number(e.get("weight", 1.0), f"{where}.weight", 0.0, math.inf))
-
-
-def _plain(obj: Any) -> Any:
-    if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    return obj
