@@ -157,6 +157,24 @@ def _assign_most_certain(m2: np.ndarray, cand_cams: np.ndarray, limit: float) ->
     return target
 
 
+def _join_groups(groups: list[list[int]], cand: np.ndarray, xy: np.ndarray, cov: np.ndarray, cams: np.ndarray,
+                 cut: float, max_distance: float) -> np.ndarray:
+    """Which group each candidate joins (-1: none): the group whose information-weighted mean it agrees with
+    (Mahalanobis under the summed covariances within ``cut``, within ``max_distance`` m), that holds no estimate
+    of its camera, one candidate per camera and group (:func:`_assign_most_certain`).
+
+    Groups index ``xy`` (N, 2) m, ``cov`` (N, 2, 2), ``cams`` (N,) codes; ``cand`` (W,) indices -> (W,) group.
+    """
+    info = inv2(cov)
+    P = inv2(np.stack([info[g].sum(axis=0) for g in groups]))                     # (G, 2, 2) fused covariances
+    m = np.einsum("gij,gj->gi", P, np.stack([np.einsum("nij,nj->i", info[g], xy[g]) for g in groups]))
+    d = xy[cand][:, None, :] - m[None, :, :]                                      # (W, G, 2)
+    m2 = np.einsum("wgi,wgij,wgj->wg", d, inv2(cov[cand][:, None] + P[None, :]), d)
+    m2[(np.linalg.norm(d, axis=-1) > max_distance) | _cameras_present(groups, cams)[:, cams[cand]].T
+       | ~np.isfinite(m2)] = np.inf
+    return _assign_most_certain(m2, cams[cand], cut * cut)
+
+
 def cluster_anchored(xy: np.ndarray, cov: np.ndarray, cams: np.ndarray, weak: np.ndarray,
                      fc: Any) -> tuple[list[list[int]], np.ndarray]:
     """Clustering in two stages: the anchors (``~weak``) are clustered (and reattached) on their own, then each
@@ -177,14 +195,7 @@ def cluster_anchored(xy: np.ndarray, cov: np.ndarray, cams: np.ndarray, weak: np
     if fc.reattach:
         ga = reattach_singletons(ga, xy[ia], cov[ia], cams[ia], cut, maxd)
     groups = [ia[g].tolist() for g in ga]
-    info = inv2(cov)
-    P = inv2(np.stack([info[g].sum(axis=0) for g in groups]))                     # (G, 2, 2) fused covariances
-    m = np.einsum("gij,gj->gi", P, np.stack([np.einsum("nij,nj->i", info[g], xy[g]) for g in groups]))
-    d = xy[iw][:, None, :] - m[None, :, :]                                        # (W, G, 2)
-    m2 = np.einsum("wgi,wgij,wgj->wg", d, inv2(cov[iw][:, None] + P[None, :]), d)
-    has = _cameras_present(groups, cams)                                           # (G, cameras)
-    m2[(np.linalg.norm(d, axis=-1) > maxd) | has[:, cams[iw]].T | ~np.isfinite(m2)] = np.inf
-    target = _assign_most_certain(m2, cams[iw], cut * cut)
+    target = _join_groups(groups, iw, xy, cov, cams, cut, maxd)
     for k in np.flatnonzero(target >= 0).tolist():                                # list building only
         groups[target[k]].append(int(iw[k]))
     left = iw[target < 0].tolist()
@@ -225,15 +236,7 @@ def reattach_singletons(groups: list[list[int]], xy: np.ndarray, cov: np.ndarray
     singles = [g[0] for g in groups if len(g) == 1]
     if not multi or not singles:
         return groups
-    info = inv2(cov)
-    P = inv2(np.stack([info[g].sum(axis=0) for g in multi]))                      # (G, 2, 2) fused covariances
-    m = np.einsum("gij,gj->gi", P, np.stack([np.einsum("nij,nj->i", info[g], xy[g]) for g in multi]))
-    d = xy[singles][:, None, :] - m[None, :, :]                                     # (S, G, 2)
-    S = cov[singles][:, None] + P[None, :]
-    m2 = np.einsum("sgi,sgij,sgj->sg", d, inv2(S), d)
-    euclid = np.linalg.norm(d, axis=-1)
-    m2[(euclid > max_distance) | _cameras_present(multi, cams)[:, cams[singles]].T | ~np.isfinite(m2)] = np.inf
-    target = _assign_most_certain(m2, cams[singles], cut * cut)
+    target = _join_groups(multi, np.array(singles), xy, cov, cams, cut, max_distance)
     out = [list(g) for g in multi]
     for k in np.flatnonzero(target >= 0).tolist():                                # list building only
         out[target[k]].append(singles[k])
