@@ -89,6 +89,13 @@ class EstimateConfig:
                                  "frames 0-399, fitted body: keeps 2141 of 2169 legs-seen boxes, 1st-99th "
                                  "percentile -0.022..+0.050, the 28 dropped 0.29 m off vs 0.15; tracked MODP "
                                  "0.723 / 0.724 / 0.725 at 0.03 / 0.05 / 0.08: the tight end kept for occlusion)")
+    body_offsets: bool = p(True, "-", "remove the body model's body-frame keypoint offsets (nose ahead of the body "
+                           "axis, shoulders to the sides), turned by the heading measured from the head, shoulder "
+                           "and hip floor points (occpos.estimate.heading); no effect for a body model without "
+                           "offsets")
+    heading_max_sigma: float = p(0.5, "rad", "the offsets are removed only when the measured heading's standard "
+                                 "error is below this, else none are (a heading off by D leaves 2 sin(D/2) of an "
+                                 "offset: RMS 0.48 x offset at 0.5 rad, worse than not removing it beyond 60 deg)")
 
 
 @dataclass

@@ -10,14 +10,15 @@ from occpos.pose.keypoints import Person
 
 def synth_person(camera, body: BodyModel, xy, height: float, rng: np.random.Generator | None = None,
                  pixel_sigma: float = 0.0, posture: float = 0.0, conf: float = 0.9, z: float = 0.0,
-                 hidden=()) -> Person:
+                 hidden=(), heading: float = 0.0) -> Person:
     """A Person whose keypoints are ``body`` at ``xy`` (m), ``height`` (m), feet at ``z``; pixel noise
     ``pixel_sigma`` px per 100 px of person height; ``posture`` x body.sigmas horizontal scatter; ``hidden``
-    keypoint indices get confidence 0. Its box is centred on the bottom point ``xy + body.box_bias`` (+ ``posture``
-    x body.box_sigma scatter, + the same pixel noise), the box-bottom cue's model."""
+    keypoint indices get confidence 0; the person faces ``heading`` rad (the body model's offsets turn). Its box
+    is centred on the bottom point ``xy + body.box_bias`` (+ ``posture`` x body.box_sigma scatter, + the same
+    pixel noise), the box-bottom cue's model."""
     rng = rng if rng is not None else np.random.default_rng(0)
     off = rng.normal(size=(17, 2)) * body.sigmas[:, None] * posture if posture else None
-    X = body.keypoints_3d(np.asarray(xy, float), height, z=z, offsets=off)
+    X = body.keypoints_3d(np.asarray(xy, float), height, z=z, offsets=off, heading=heading)
     uv = camera.project(X)
     foot = camera.project(np.array([[xy[0], xy[1], z], [xy[0], xy[1], z + height]]))
     h_px = float(np.linalg.norm(foot[1] - foot[0]))

@@ -52,4 +52,9 @@ def test_keypoints_3d_places_model():
     body = BodyModel.default()
     X = body.keypoints_3d([1.0, 2.0], 1.8, z=0.5)
     np.testing.assert_allclose(X[:, 2], 0.5 + body.ratios * 1.8)
-    np.testing.assert_allclose(X[:, :2], np.tile([1.0, 2.0], (17, 1)))
+    np.testing.assert_allclose(X[:, :2], np.tile([1.0, 2.0], (17, 1)) + body.offsets)  # facing +x: [fwd, left]
+    Y = body.keypoints_3d([1.0, 2.0], 1.8, heading=np.pi / 2)  # facing +y: forward = +y, left = -x
+    np.testing.assert_allclose(Y[:, :2], np.tile([1.0, 2.0], (17, 1)) + body.offsets[:, ::-1] * [-1.0, 1.0],
+                               atol=1e-12)
+    flat = body.copy(offsets=np.zeros((17, 2))).keypoints_3d([1.0, 2.0], 1.8)
+    np.testing.assert_allclose(flat[:, :2], np.tile([1.0, 2.0], (17, 1)))

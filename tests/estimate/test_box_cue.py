@@ -170,7 +170,7 @@ _BEFORE = {
 
 
 def test_box_cue_off_gives_the_previous_results_exactly(thesis_camera):
-    body = BodyModel.default()
+    body = BodyModel.default().copy(offsets=np.zeros((17, 2)))  # the numbers predate the body-frame offsets
     rng = np.random.default_rng(7)
     for (method, hidden), (xy, cov) in _BEFORE.items():
         p = synth_person(thesis_camera, body, [5.3, 6.2], 1.78, rng, pixel_sigma=3.0, posture=1.0, hidden=hidden)

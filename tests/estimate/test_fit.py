@@ -51,6 +51,27 @@ def test_fit_recovers_injected_bias_and_ratio(thesis_camera):
     assert "left_ankle" in report.table()
 
 
+def test_fit_keeps_body_frame_offsets_out_of_the_biases(thesis_camera):
+    """The thesis protocol (a person turning 360 deg on each landmark) with keypoints off the body axis (the
+    default offsets): with the offsets in the model the fitted nose bias stays ~0 and its scatter is pixel noise;
+    without (estimate.body_offsets false) the turning face becomes ~7 cm of scatter. The offsets are kept."""
+    body = BodyModel.default()
+    rng = np.random.default_rng(4)
+    frames, truth, f = [], {}, 0
+    for lm in LANDMARKS:
+        for k in range(16):
+            p = synth_person(thesis_camera, body, lm, 1.80, rng, pixel_sigma=0.5, heading=2 * np.pi * k / 16)
+            frames.append(FrameKeypoints(f, f / 10, 1920, 1080, [p]))
+            truth[f] = (["v"], lm[None].copy(), np.array([1.80]))
+            f += 1
+    samples = associate(frames, Truth(truth, "synthetic"), PositionEstimator(thesis_camera, body), HeightConfig())
+    new, _ = fit_body(thesis_camera, body, samples)
+    flat, _ = fit_body(thesis_camera, body, samples, EstimateConfig(body_offsets=False))
+    np.testing.assert_array_equal(new.offsets, body.offsets)
+    assert np.abs(new.biases[0]).max() < 0.01, new.biases[0]
+    assert new.sigmas[0] < 0.03 and flat.sigmas[0] > 0.05 and new.sigmas[0] < 0.5 * flat.sigmas[0]
+
+
 def test_fit_refuses_too_little_data(thesis_camera):
     frames, truth = _recording(thesis_camera, _true_body(), per_landmark=4)
     init = BodyModel.default()

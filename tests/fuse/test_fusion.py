@@ -143,3 +143,24 @@ def test_window_columns_give_the_same_fusion():
         assert np.allclose(x.xy, y.xy, atol=1e-12) and np.allclose(x.cov, y.cov, atol=1e-12)
         assert (x.camera, x.n_used, x.extra["gated_out"]) == (y.camera, y.n_used, y.extra["gated_out"])
         assert np.isnan(x.height) == np.isnan(y.height) and (np.isnan(x.height) or x.height == y.height)
+
+
+def test_joint_removes_body_frame_offsets_with_each_views_heading():
+    """A person whose keypoints sit off the body axis (the default body model's offsets: face ahead, shoulders to
+    the sides), facing 1 rad, seen by 3 cameras: the joint solve with the offsets stands on the axis; without them
+    it is pulled towards the face."""
+    from occpos.estimate.body import BodyModel
+    from occpos.estimate.heading import rotate_offsets
+
+    offsets = BodyModel.default().offsets
+    cams = ring_cameras(3, radius=7.0, height=3.0)
+    cb = {c.name: c for c in cams}
+    xy, h = np.array([0.4, -0.3]), 1.0
+    members = [make_estimate(xy, camera=c.name, sigma=0.05, height=1.75,
+                             keypoints=project_person(c, xy, 1.75, RATIOS, rotate_offsets(offsets, h)))
+               for c in cams]
+    with_off = JointBody(RATIOS, np.zeros((17, 2)), WEIGHTS, np.full(17, 0.02), offsets)
+    e_on = fuse_joint(members, cb, with_off, solve_height=False, height_sigma=0.01)
+    e_off = fuse_joint(members, cb, BODY, solve_height=False, height_sigma=0.01)
+    assert np.linalg.norm(e_on.xy - xy) < 0.003, e_on.xy
+    assert np.linalg.norm(e_off.xy - xy) > 0.01, e_off.xy

@@ -92,18 +92,19 @@ def fit(
 def show(
     path: Path = typer.Argument(None, metavar="[BODY]", help="Body model YAML (default: the shipped one)."),
 ) -> None:
-    """Print the body model: ratio, height for a 1.75 m person (m), bias (mm), scatter (mm), weight; and the
-    box_bottom cue entry (a floor point at height 0) when the model has one."""
+    """Print the body model: ratio, height for a 1.75 m person (m), bias (mm), scatter (mm), weight, body-frame
+    offset forward / left (mm); and the box_bottom cue entry (a floor point at height 0) when the model has one."""
     from occpos.estimate.body import BodyModel
     from occpos.pose.schema import COCO17
 
     b = BodyModel.load(path) if path is not None else BodyModel.default()
     typer.echo(f"{'keypoint':16s} {'ratio':>6s} {'z@1.75':>7s} {'bias_x':>8s} {'bias_y':>8s} {'sigma':>7s} "
-               f"{'weight':>7s}")
-    typer.echo(f"{'':16s} {'':>6s} {'m':>7s} {'mm':>8s} {'mm':>8s} {'mm':>7s}")
+               f"{'weight':>7s} {'fwd':>6s} {'left':>6s}")
+    typer.echo(f"{'':16s} {'':>6s} {'m':>7s} {'mm':>8s} {'mm':>8s} {'mm':>7s} {'':>7s} {'mm':>6s} {'mm':>6s}")
     for i, n in enumerate(COCO17):
         typer.echo(f"{n:16s} {b.ratios[i]:6.3f} {b.ratios[i] * 1.75:7.3f} {b.biases[i, 0] * 1000:8.1f} "
-                   f"{b.biases[i, 1] * 1000:8.1f} {b.sigmas[i] * 1000:7.1f} {b.weights[i]:7.3f}")
+                   f"{b.biases[i, 1] * 1000:8.1f} {b.sigmas[i] * 1000:7.1f} {b.weights[i]:7.3f} "
+                   f"{b.offsets[i, 0] * 1000:6.0f} {b.offsets[i, 1] * 1000:6.0f}")
     if b.box_weight > 0:  # the detection-box bottom cue (estimate.box_cue), a floor point at height 0
         typer.echo(f"{'box_bottom':16s} {0.0:6.3f} {0.0:7.3f} {b.box_bias[0] * 1000:8.1f} {b.box_bias[1] * 1000:8.1f} "
                    f"{b.box_sigma * 1000:7.1f} {b.box_weight:7.3f}")

@@ -4,6 +4,8 @@
 #   sigma:  horizontal scatter (m, per axis) of the keypoint around the person's position: posture, orientation,
 #           gait. Used in the estimate's covariance (with pixel noise and height uncertainty).
 #   weight: relative weight in the position estimate (0 = not used: elbows and wrists move without the person)
+#   offset: [forward, left] metres from the body's vertical axis in the person's own frame (optional, default
+#           [0, 0]); removed with the heading the estimator measures from the head/shoulder/hip floor points
 # Edit freely, or learn it from a recording on known positions: `occpos body fit` (fits ratio, bias, sigma, weight).
 #
 # Sources of the default ratios. Thesis (seed 001) Table 4.2 = measured heights of 6 men (mean height 186.7 cm);
@@ -27,6 +29,16 @@
 # Default weights = (0.05 m / sigma)^2 (relative inverse prior variance, 0.05 m = the eyes' sigma); elbows and
 # wrists 0. Biases default 0 (they depend on the camera and pose model: fit them, thesis sec. 4.7).
 #
+# Offsets (body frame, for a 1.75 m adult; the simulator's table, occpos.simulate.body): the face ahead of the
+# head's centre (nose ~0.10 m, eyes ~0.08 m; ears 0.01 m behind), interpupillary distance ~0.063 m, head breadth
+# ~0.15 m, biacromial width ~0.39 m, hip-joint spacing ~0.18 m (Winter, Biomechanics and Motor Control of Human
+# Movement, 2009, anthropometric tables; rounded); knees 0.02 m ahead of the hip line, feet under the hips.
+# Why: the biases are world-frame constants learned while a person turns 360 deg (thesis sec. 4.7), so these
+# body-frame offsets average out of them and are left as an error that turns with the person: 3.4 cm for exact,
+# noise-free keypoints at the true height, and a measured height that varies 1.833-1.916 m with the heading for
+# a 1.867 m person; 0.2 cm and 1.865-1.870 m with them removed (scripts/diagnose_body_offsets.py, measured here).
+# They are anthropometric priors, not fitted: `occpos body fit` keeps them and fits the rest around them.
+#
 # box_bottom: the detection box's bottom centre on the floor as one more floor point (estimate.box_cue; used only
 # while the legs are seen). Sigma 0.117 m = the RMS residual of the box-bottom floor points of the bundled
 # YOLO11n-pose (1280 px) boxes against the PETS 2009 S2.L1 View_001 foot points, frames 0-399 only (the fit split;
@@ -37,21 +49,21 @@
 # [-0.020, -0.014] m; kept 0 here like the keypoints' (camera- and detector-specific: fit them).
 format: occpos-body/1
 keypoints:
-  nose:           {ratio: 0.905, bias: [0.0, 0.0], sigma: 0.07, weight: 0.510}   # (0.941 + 0.870) / 2
-  left_eye:       {ratio: 0.941, bias: [0.0, 0.0], sigma: 0.05, weight: 1.000}   # Table 4.2
-  right_eye:      {ratio: 0.941, bias: [0.0, 0.0], sigma: 0.05, weight: 1.000}   # Table 4.2
-  left_ear:       {ratio: 0.915, bias: [0.0, 0.0], sigma: 0.06, weight: 0.694}   # Table 4.2
-  right_ear:      {ratio: 0.915, bias: [0.0, 0.0], sigma: 0.06, weight: 0.694}   # Table 4.2
-  left_shoulder:  {ratio: 0.814, bias: [0.0, 0.0], sigma: 0.13, weight: 0.148}   # Table 4.2 (Winter 0.818)
-  right_shoulder: {ratio: 0.814, bias: [0.0, 0.0], sigma: 0.13, weight: 0.148}   # Table 4.2 (Winter 0.818)
+  nose:           {ratio: 0.905, bias: [0.0, 0.0], sigma: 0.07, weight: 0.510, offset: [0.10, 0.0]}   # (0.941 + 0.870) / 2
+  left_eye:       {ratio: 0.941, bias: [0.0, 0.0], sigma: 0.05, weight: 1.000, offset: [0.08, 0.032]}   # Table 4.2
+  right_eye:      {ratio: 0.941, bias: [0.0, 0.0], sigma: 0.05, weight: 1.000, offset: [0.08, -0.032]}   # Table 4.2
+  left_ear:       {ratio: 0.915, bias: [0.0, 0.0], sigma: 0.06, weight: 0.694, offset: [-0.01, 0.075]}   # Table 4.2
+  right_ear:      {ratio: 0.915, bias: [0.0, 0.0], sigma: 0.06, weight: 0.694, offset: [-0.01, -0.075]}   # Table 4.2
+  left_shoulder:  {ratio: 0.814, bias: [0.0, 0.0], sigma: 0.13, weight: 0.148, offset: [0.0, 0.19]}   # Table 4.2 (Winter 0.818)
+  right_shoulder: {ratio: 0.814, bias: [0.0, 0.0], sigma: 0.13, weight: 0.148, offset: [0.0, -0.19]}   # Table 4.2 (Winter 0.818)
   left_elbow:     {ratio: 0.630, bias: [0.0, 0.0], sigma: 0.20, weight: 0.0}     # Winter; not used
   right_elbow:    {ratio: 0.630, bias: [0.0, 0.0], sigma: 0.20, weight: 0.0}     # Winter; not used
   left_wrist:     {ratio: 0.485, bias: [0.0, 0.0], sigma: 0.25, weight: 0.0}     # Winter; not used
   right_wrist:    {ratio: 0.485, bias: [0.0, 0.0], sigma: 0.25, weight: 0.0}     # Winter; not used
-  left_hip:       {ratio: 0.531, bias: [0.0, 0.0], sigma: 0.06, weight: 0.694}   # Table 4.2 = Winter 0.530
-  right_hip:      {ratio: 0.531, bias: [0.0, 0.0], sigma: 0.06, weight: 0.694}   # Table 4.2 = Winter 0.530
-  left_knee:      {ratio: 0.314, bias: [0.0, 0.0], sigma: 0.10, weight: 0.250}   # Table 4.2 (Winter 0.285)
-  right_knee:     {ratio: 0.314, bias: [0.0, 0.0], sigma: 0.10, weight: 0.250}   # Table 4.2 (Winter 0.285)
-  left_ankle:     {ratio: 0.107, bias: [0.0, 0.0], sigma: 0.15, weight: 0.111}   # Table 4.2 (Winter joint 0.039)
-  right_ankle:    {ratio: 0.107, bias: [0.0, 0.0], sigma: 0.15, weight: 0.111}   # Table 4.2 (Winter joint 0.039)
+  left_hip:       {ratio: 0.531, bias: [0.0, 0.0], sigma: 0.06, weight: 0.694, offset: [0.0, 0.09]}   # Table 4.2 = Winter 0.530
+  right_hip:      {ratio: 0.531, bias: [0.0, 0.0], sigma: 0.06, weight: 0.694, offset: [0.0, -0.09]}   # Table 4.2 = Winter 0.530
+  left_knee:      {ratio: 0.314, bias: [0.0, 0.0], sigma: 0.10, weight: 0.250, offset: [0.02, 0.09]}   # Table 4.2 (Winter 0.285)
+  right_knee:     {ratio: 0.314, bias: [0.0, 0.0], sigma: 0.10, weight: 0.250, offset: [0.02, -0.09]}   # Table 4.2 (Winter 0.285)
+  left_ankle:     {ratio: 0.107, bias: [0.0, 0.0], sigma: 0.15, weight: 0.111, offset: [0.0, 0.09]}   # Table 4.2 (Winter joint 0.039)
+  right_ankle:    {ratio: 0.107, bias: [0.0, 0.0], sigma: 0.15, weight: 0.111, offset: [0.0, -0.09]}   # Table 4.2 (Winter joint 0.039)
 box_bottom:       {bias: [0.0, 0.0], sigma: 0.117, weight: 5.83}  # PETS frames 0-399 (above)

@@ -5,7 +5,7 @@ source of every number)::
 
     format: occpos-body/1
     keypoints:
-      nose: {ratio: 0.905, bias: [0.0, 0.0], sigma: 0.07, weight: 0.51}
+      nose: {ratio: 0.905, bias: [0.0, 0.0], sigma: 0.07, weight: 0.51, offset: [0.10, 0.0]}
       ...                               # all 17 COCO-17 names
     box_bottom: {bias: [0.0, 0.0], sigma: 0.1, weight: 2.0}   # optional: the detection-box cue
     fit: {...}                          # optional metadata written by `occpos body fit`
@@ -13,7 +13,11 @@ source of every number)::
 ``ratio`` is the keypoint's height above the feet divided by the person's height (thesis sec. 4.5, eq. 4.3),
 ``bias`` the floor-plane bias in metres subtracted from the keypoint's floor point (thesis eq. 4.7), ``sigma`` the
 keypoint's horizontal scatter around the person's position in metres (posture, orientation, gait; enters the
-covariance) and ``weight`` its relative weight in the position (0 = not used: elbows and wrists).
+covariance) and ``weight`` its relative weight in the position (0 = not used: elbows and wrists). ``offset``
+(optional, default ``[0, 0]``) is where the keypoint sits relative to the body's vertical axis in the body's own
+frame, ``[forward, left]`` metres (the nose ahead, the left shoulder to the left): the estimator turns it into
+world axes with the heading it measures from the keypoints (:mod:`occpos.estimate.heading`) and removes it with
+the bias.
 
 ``box_bottom`` (optional) is the same for one more floor point: the bottom centre of the detector's person box
 back-projected onto the floor ``Z = 0`` (no ratio: it marks the soles). Its weight is on the keypoints' scale
@@ -63,6 +67,7 @@ class BodyModel:
         box_bias: (2,) floor-plane bias (m) of the box-bottom floor point, subtracted like a keypoint's.
         box_sigma: its horizontal scatter (m, per axis).
         box_weight: its relative weight on the keypoints' scale; 0 = no box cue (files without ``box_bottom``).
+        offsets: (17, 2) body-frame offsets [forward, left] m from the body axis (zeros: none).
     """
 
     ratios: np.ndarray
@@ -73,6 +78,7 @@ class BodyModel:
     box_bias: np.ndarray = field(default_factory=lambda: np.zeros(2))
     box_sigma: float = _BOX_SIGMA_DEFAULT
     box_weight: float = 0.0
+    offsets: np.ndarray = field(default_factory=lambda: np.zeros((NUM_KEYPOINTS, 2)))
 
     def __post_init__(self) -> None:
         self.ratios = np.asarray(self.ratios, dtype=np.float64).reshape(NUM_KEYPOINTS)
@@ -81,6 +87,12 @@ class BodyModel:
         self.sigmas = np.asarray(self.sigmas, dtype=np.float64).reshape(NUM_KEYPOINTS)
         self.box_bias = np.asarray(self.box_bias, dtype=np.float64).reshape(2)
         self.box_sigma, self.box_weight = float(self.box_sigma), float(self.box_weight)
+        self.offsets = np.asarray(self.offsets, dtype=np.float64).reshape(NUM_KEYPOINTS, 2)
+
+    @property
+    def has_offsets(self) -> bool:
+        """True when some used keypoint has a body-frame offset."""
+        return bool(np.any(self.offsets[self.used] != 0.0))
 
     @property
     def used(self) -> np.ndarray:
@@ -92,12 +104,16 @@ class BodyModel:
         return self.ratios * float(person_height)
 
     def keypoints_3d(self, xy: np.ndarray, person_height: float, z: float = 0.0,
-                     offsets: np.ndarray | None = None) -> np.ndarray:
-        """(17, 3) world points (m) of the model standing upright at floor ``xy`` (feet at height ``z``): each
-        keypoint at ``xy + bias_i (+ offsets_i)`` and height ``z + ratio_i * person_height`` — the inverse of
-        the estimator's model (used for synthetic data and overlays)."""
+                     offsets: np.ndarray | None = None, heading: float = 0.0) -> np.ndarray:
+        """(17, 3) world points (m) of the model standing upright at floor ``xy`` (feet at height ``z``), facing
+        ``heading`` rad: each keypoint at ``xy + bias_i + R(heading) offset_i (+ offsets_i``, extra world-frame
+        displacements m) and height ``z + ratio_i * person_height`` — the inverse of the estimator's model (used
+        for synthetic data and overlays)."""
+        from occpos.estimate.heading import rotate_offsets
+
         pts = np.empty((NUM_KEYPOINTS, 3))
-        pts[:, :2] = np.asarray(xy, dtype=np.float64).reshape(1, 2) + self.biases
+        pts[:, :2] = (np.asarray(xy, dtype=np.float64).reshape(1, 2) + self.biases
+                      + rotate_offsets(self.offsets, float(heading)))
         if offsets is not None:
             pts[:, :2] += np.asarray(offsets, dtype=np.float64).reshape(NUM_KEYPOINTS, 2)
         pts[:, 2] = z + self.ratios * float(person_height)
@@ -105,7 +121,8 @@ class BodyModel:
 
     def copy(self, **changes: Any) -> BodyModel:
         out = replace(self, ratios=self.ratios.copy(), biases=self.biases.copy(), weights=self.weights.copy(),
-                      sigmas=self.sigmas.copy(), meta=dict(self.meta), box_bias=self.box_bias.copy())
+                      sigmas=self.sigmas.copy(), meta=dict(self.meta), box_bias=self.box_bias.copy(),
+                      offsets=self.offsets.copy())
         for k, v in changes.items():
             setattr(out, k, v)
         out.__post_init__()
@@ -147,23 +164,25 @@ class BodyModel:
             raise InputError(f"{source}: keypoints: missing {', '.join(missing)}")
         ratios, biases, weights, sigmas = (np.zeros(NUM_KEYPOINTS), np.zeros((NUM_KEYPOINTS, 2)),
                                            np.zeros(NUM_KEYPOINTS), np.zeros(NUM_KEYPOINTS))
+        offsets = np.zeros((NUM_KEYPOINTS, 2))
         for i, name in enumerate(COCO17):
             e = kps[name]
             w = f"{source}: keypoints.{name}"
-            _check_entry(e, w, ("ratio", "bias", "sigma", "weight"))
+            _check_entry(e, w, ("ratio", "bias", "sigma", "weight", "offset"))
             if "ratio" not in e:
                 raise InputError(f"{w}: missing 'ratio'")
             ratios[i] = _number(e["ratio"], f"{w}.ratio", 0.0, 1.2)
             weights[i] = _number(e.get("weight", 1.0), f"{w}.weight", 0.0, math.inf)
             sigmas[i] = _number(e.get("sigma", 0.05), f"{w}.sigma", 1e-4, 5.0)
             biases[i] = _bias(e.get("bias", [0.0, 0.0]), f"{w}.bias")
+            offsets[i] = _bias(e.get("offset", [0.0, 0.0]), f"{w}.offset", "[forward, left]")
         box = _box_entry(data.get("box_bottom"), f"{source}: box_bottom")
         if not np.any(weights > 0):
             raise InputError(f"{source}: keypoints: every weight is 0; at least one keypoint must be used")
         meta = data.get("fit") or {}
         if not isinstance(meta, dict):
             raise InputError(f"{source}: fit: expected a mapping")
-        return cls(ratios, biases, weights, sigmas, dict(meta), *box)
+        return cls(ratios, biases, weights, sigmas, dict(meta), *box, offsets=offsets)
 
     def to_dict(self) -> dict:
         d: dict[str, Any] = {"format": FORMAT_TAG, "keypoints": {}}
@@ -172,6 +191,8 @@ class BodyModel:
                                     "bias": [round(float(v), 5) for v in self.biases[i]],
                                     "sigma": round(float(self.sigmas[i]), 5),
                                     "weight": round(float(self.weights[i]), 5)}
+            if np.any(self.offsets[i] != 0.0):
+                d["keypoints"][name]["offset"] = [round(float(v), 5) for v in self.offsets[i]]
         if self.box_weight > 0:
             d["box_bottom"] = {"bias": [round(float(v), 5) for v in self.box_bias],
                                "sigma": round(self.box_sigma, 5), "weight": round(self.box_weight, 5)}
@@ -191,8 +212,9 @@ class BodyModel:
         for name, e in d["keypoints"].items():
             # fixed-point numbers: YAML 1.1 (PyYAML) reads '9e-05' as a string
             bias = ", ".join(f"{v:.5f}" for v in e["bias"])
+            off = (", offset: [" + ", ".join(f"{v:.5f}" for v in e["offset"]) + "]") if "offset" in e else ""
             lines.append(f"  {name + ':':16s}{{ratio: {e['ratio']:.5f}, bias: [{bias}], sigma: {e['sigma']:.5f}, "
-                         f"weight: {e['weight']:.5f}}}")
+                         f"weight: {e['weight']:.5f}{off}}}")
         if "box_bottom" in d:
             e = d["box_bottom"]
             bias = ", ".join(f"{v:.5f}" for v in e["bias"])
@@ -213,9 +235,9 @@ def _number(value: Any, where: str, lo: float, hi: float) -> float:
     return float(value)
 
 
-def _bias(b: Any, where: str) -> list[float]:
+def _bias(b: Any, where: str, form: str = "[x, y]") -> list[float]:
     if not isinstance(b, (list, tuple)) or len(b) != 2:
-        raise InputError(f"{where}: expected [x, y] in metres, got {b!r}")
+        raise InputError(f"{where}: expected {form} in metres, got {b!r}")
     return [_number(v, where, -5.0, 5.0) for v in b]
 
 

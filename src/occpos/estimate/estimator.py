@@ -4,7 +4,10 @@ Pipeline for one :class:`~occpos.pose.keypoints.Person` (vectorised over its key
 
 1. usable keypoints: confidence >= ``min_keypoint_conf`` and body weight > 0 (elbows, wrists are never used);
 2. each is back-projected onto its plane ``z_i = ratio_i * height`` (undistorted ray, :mod:`floor_points`), and
-   its bias is subtracted (thesis eq. 4.7): ``p_i = floor_i - beta_i``;
+   its bias is subtracted (thesis eq. 4.7): ``p_i = floor_i - beta_i``; with a body model that has body-frame
+   offsets (and ``estimate.body_offsets``), the person's heading is measured from the head, shoulder and hip
+   floor points (:mod:`occpos.estimate.heading`) and each offset, turned into world axes, is subtracted too
+   (``extra["heading"]``; no heading, or one less certain than ``heading_max_sigma``: no offsets removed);
 3. per-keypoint floor-plane variance ``V_i = s_px^2 J_i J_i^T + (sigma_H r_i)^2 g_i g_i^T`` with ``J_i = dxy/duv``
    (pixel noise ``s_px = pixel_sigma * person_px_height / 100``) and ``g_i = dxy/dz`` (a point on a ray of elevation
    ``e`` moves ``dz / tan(e)`` horizontally: GUIDE section 3);
@@ -52,6 +55,7 @@ from occpos.camera.model import Camera
 from occpos.config import EstimateConfig
 from occpos.estimate.body import ANKLES, EYES_EARS, HIPS, KNEES, SHOULDERS, BodyModel
 from occpos.estimate.floor_points import floor_geometry, projection_jacobian
+from occpos.estimate.heading import HEADING_KEYPOINTS, SHAPE_SIGMA, keypoint_heading, procrustes_heading, rotate_offsets
 from occpos.estimate.records import PersonEstimate
 from occpos.pose.keypoints import Person
 from occpos.pose.schema import NUM_KEYPOINTS
@@ -197,6 +201,40 @@ class PositionEstimator:
                                      self.cfg.box_cue_tolerance)
         return (uv[0], "used") if ok[0] else (None, str(why[0]))
 
+    def _heading(self, idx: np.ndarray, p: np.ndarray, V: np.ndarray) -> tuple[float, float]:
+        """(heading rad, standard error rad) from floor points ``p`` (n, 2) m (bias removed) of cues ``idx``
+        (n,) (index 17 = the box: ignored) with floor-plane variances ``V`` (n, 2, 2) m^2; (NaN, inf) when off,
+        without offsets, or less certain than ``cfg.heading_max_sigma``."""
+        if not (self.cfg.body_offsets and self.body.has_offsets):
+            return float("nan"), float("inf")
+        sel = (idx < NUM_KEYPOINTS)
+        sel[sel] = HEADING_KEYPOINTS[idx[sel]]
+        if np.count_nonzero(sel) < 2:
+            return float("nan"), float("inf")
+        w = 1.0 / (np.linalg.eigvalsh(V[sel])[:, -1] + SHAPE_SIGMA ** 2)
+        h, se = procrustes_heading(p[sel], self.body.offsets[idx[sel]], w)
+        return (h, se) if se <= self.cfg.heading_max_sigma else (float("nan"), float("inf"))
+
+    def _offsets_world(self, idx: np.ndarray, heading: float) -> np.ndarray:
+        """(n, 2) world-frame offsets m of cues ``idx`` (the box, index 17: zero) at ``heading`` (NaN: zeros)."""
+        out = np.zeros((idx.size, 2))
+        if np.isfinite(heading):
+            kp = idx < NUM_KEYPOINTS
+            out[kp] = rotate_offsets(self.body.offsets[idx[kp]], heading)
+        return out
+
+    def heading(self, person: Person, height: float) -> tuple[float, float]:
+        """(heading rad, standard error rad) of ``person`` (``height`` m) from its head, shoulder and hip floor
+        points (:func:`occpos.estimate.heading.keypoint_heading`); (NaN, inf) when off, without offsets, or
+        less certain than ``cfg.heading_max_sigma``."""
+        if not (self.cfg.body_offsets and self.body.has_offsets):
+            return float("nan"), float("inf")
+        idx = np.flatnonzero(self.usable(person) & HEADING_KEYPOINTS)
+        kp, b = person.keypoints, self.body
+        h_px = float(np.ptp(kp[idx, 1])) / max(float(np.ptp(b.ratios[idx])), 0.3) if idx.size else 100.0
+        return keypoint_heading(self.camera, kp[idx, :2], b.ratios[idx] * height, b.biases[idx], b.offsets[idx],
+                                self.cfg.pixel_sigma * h_px / 100.0, self.cfg.heading_max_sigma)
+
     # --------------------------------------------------------------- estimate
     def estimate(self, person: Person, height: float, height_sigma: float, *, frame: int = 0,
                  time: float = 0.0, height_known: bool = False, method: str | None = None,
@@ -251,6 +289,10 @@ class PositionEstimator:
         V_pix = s_px ** 2 * np.einsum("nij,nkj->nik", geo.dxy_duv, geo.dxy_duv)
         V_h = sz[:, None, None] ** 2 * _outer(geo.dxy_dz)
         V_geo = V_pix + V_h + _SIGMA_FLOOR ** 2 * np.eye(2)
+        heading, heading_se = self._heading(idx, p, V_pix + _SIGMA_FLOOR ** 2 * np.eye(2))
+        if np.isfinite(heading):  # body-frame offsets in world axes join the biases (lsq and the profile too)
+            bias = bias + self._offsets_world(idx, heading)
+            p = geo.xy - bias
 
         # robust consensus and rejection
         scale = np.sqrt(np.linalg.eigvalsh(V_geo)[:, -1] + s_body ** 2)
@@ -283,7 +325,7 @@ class PositionEstimator:
             xy, cov = self._lsq(uv, xy, zk, bias, conf_w, s_px, s_body, sz)
         elevation = None
         if cfg.estimate_elevation and full:
-            elevation = self._elevation(person, xy, height, height_sigma, s_px)
+            elevation = self._elevation(person, xy, height, height_sigma, s_px, heading)
             if elevation is not None:
                 xy, cov, z, z_sigma = elevation
         is_kp = idx < NUM_KEYPOINTS
@@ -291,13 +333,14 @@ class PositionEstimator:
         fp[idx[is_kp]] = p[is_kp]
         hm = self.measure_height(person)
         extra = {"height_measurement": hm, "rejected": [int(i) for i in rejected if i < NUM_KEYPOINTS],
-                 "pixel_sigma": s_px, "person_px": h_px, "box_cue": box_state,
+                 "pixel_sigma": s_px, "person_px": h_px, "box_cue": box_state, "heading": heading,
+                 "heading_sigma": heading_se,
                  "box_floor_point": p[~is_kp][0].copy() if (~is_kp).any() else np.full(2, np.nan)}
         if height_known and hm is not None and z == 0.0:
             ki = idx[is_kp]
             kh = np.full(NUM_KEYPOINTS, np.nan)
             kh[ki] = _height_on_vertical(self.camera.center, self.camera.rays(kp[ki, :2]),
-                                         xy[None, :] + body.biases[ki])
+                                         xy[None, :] + bias[is_kp])
             extra["keypoint_heights"] = kh
         return PersonEstimate(xy=np.asarray(xy, float), cov=0.5 * (cov + cov.T), keypoints=kp.copy(), z=z,
                               z_sigma=z_sigma, score=float(person.score), n_used=int(idx.size),
@@ -354,11 +397,13 @@ class PositionEstimator:
         c = (person.keypoints[:, 2] >= self.cfg.min_keypoint_conf) & (person.keypoints[:, 2] > 0)
         return bool(c[ANKLES].all() and c[HIPS].any() and c[SHOULDERS].any() and c[EYES_EARS].any())
 
-    def _elevation(self, person: Person, xy0: np.ndarray, height: float, height_sigma: float, s_px: float
-                   ) -> tuple[np.ndarray, np.ndarray, float, float] | None:
-        """(xy, cov, dz, sigma_dz) when the feet are significantly above the floor, else None."""
+    def _elevation(self, person: Person, xy0: np.ndarray, height: float, height_sigma: float, s_px: float,
+                   heading: float = float("nan")) -> tuple[np.ndarray, np.ndarray, float, float] | None:
+        """(xy, cov, dz, sigma_dz) when the feet are significantly above the floor, else None (``heading`` rad
+        turns the body-frame offsets; NaN = none)."""
         body = self.body
         idx = np.flatnonzero(self.usable(person))
+        offs = body.biases[idx] + self._offsets_world(idx, heading)
         kp = person.keypoints
         heights = body.ratios[idx] * height
         conf_w = body.weights[idx] * np.maximum(kp[idx, 2], self.cfg.conf_floor)
@@ -367,12 +412,12 @@ class PositionEstimator:
         from occpos.errors import CalibrationError
 
         try:
-            res = solve_elevation(self.camera, uv, heights, conf_w, pixel_sigma=s_px, offsets=body.biases[idx])
+            res = solve_elevation(self.camera, uv, heights, conf_w, pixel_sigma=s_px, offsets=offs)
         except CalibrationError:
             return None
         theta = np.array([res.xy[0], res.xy[1], res.dz], float)
         # covariance with the height error (same sandwich as the 2-D case, three parameters)
-        pts = np.c_[theta[None, :2] + body.biases[idx], heights + theta[2]]
+        pts = np.c_[theta[None, :2] + offs, heights + theta[2]]
         _, jac = projection_jacobian(self.camera, pts)
         if not np.all(np.isfinite(jac)):
             return None
@@ -445,14 +490,18 @@ class PositionEstimator:
         ok = geo.valid & (np.abs(geo.dxy_dz).sum(axis=1) < 1e3)  # a ray within ~0.1 deg of horizontal: no lever
         idx, r, z0, geo = idx[ok], r[ok], z0[ok], _take(geo, ok)
         g = geo.dxy_dz                                            # (n, 2) m/m
-        b = geo.xy - z0[:, None] * g - body.biases[idx]           # (n, 2) m: p_i(0) - beta_i
-        A = np.zeros((idx.size, 2, 3))
-        A[:, 0, 0] = A[:, 1, 1] = 1.0
-        A[:, :, 2] = -r[:, None] * g                              # X - r_i H g_i = b_i
         conf_w = np.maximum(kp[idx, 2], cfg.conf_floor)
         h_px = float(np.ptp(kp[idx, 1])) / max(float(np.ptp(r)), 0.5)  # image height of the person (px)
         s_px = cfg.pixel_sigma * h_px / 100.0
         V_pix = s_px ** 2 * np.einsum("nij,nkj->nik", geo.dxy_duv, geo.dxy_duv)
+        # body-frame offsets (the heading from the floor points at the default height's planes: a height error
+        # moves them together, which the centred rotation fit does not see)
+        heading, _ = self._heading(idx, geo.xy - body.biases[idx], V_pix + _SIGMA_FLOOR ** 2 * np.eye(2))
+        beta = body.biases[idx] + self._offsets_world(idx, heading)
+        b = geo.xy - z0[:, None] * g - beta                       # (n, 2) m: p_i(0) - beta_i
+        A = np.zeros((idx.size, 2, 3))
+        A[:, 0, 0] = A[:, 1, 1] = 1.0
+        A[:, :, 2] = -r[:, None] * g                              # X - r_i H g_i = b_i
         V = V_pix + (body.sigmas[idx] ** 2 + _SIGMA_FLOOR ** 2)[:, None, None] * np.eye(2)
         W = conf_w[:, None, None] * _inv2(V)
         gate = np.sqrt(_HEIGHT_OUTLIER_M ** 2 + _HEIGHT_OUTLIER_K ** 2 * np.linalg.eigvalsh(V_pix)[:, -1])  # (n,) m
@@ -478,7 +527,7 @@ class PositionEstimator:
         if not (np.isfinite(H) and H > 0):
             return None
         rays = -np.c_[g, np.ones(idx.size)]  # ray directions (down-going rays: d / -d_z), no second undistortion
-        z = _height_on_vertical(self.camera.center, rays, X[None, :] + body.biases[idx])
+        z = _height_on_vertical(self.camera.center, rays, X[None, :] + beta)
         heads, sh = _IS_HEAD[idx] & keep, _IS_SHOULDER[idx] & keep
         if not heads.any() or not sh.any():
             return None

@@ -14,7 +14,10 @@ separable from the bias when the rays' slopes differ: several distances / landma
 re-solving without samples beyond 3 robust standard deviations. ``beta_i`` is then the thesis' eq. 4.7 bias. The
 residual scatter gives ``sigma_i``; weights are the normalised inverse residual variance (max 1; elbows and
 wrists keep weight 0). With ``fit_ratios=False`` only the biases are fitted (eq. 4.7 exactly: mean of
-``p_s(r_i H_s) - T_s``).
+``p_s(r_i H_s) - T_s``). Body-frame offsets (body model ``offset``, kept as given: anthropometric priors) are
+part of the model: ``T_s`` is then the truth plus the keypoint's offset turned by the sample's heading, as the
+estimator measures it (:meth:`~occpos.estimate.estimator.PositionEstimator.heading`); a sample without a heading
+keeps the bare truth.
 
 The box-bottom cue (body model ``box_bottom``) is fitted the same way as a keypoint of ratio 0 (its floor point
 at ``Z = 0`` needs no height): on the samples whose box passes the estimator's gate
@@ -45,6 +48,7 @@ from occpos.csvio import read_csv_lines
 from occpos.errors import CalibrationError, InputError
 from occpos.estimate.body import ANKLES, EYES_EARS, BodyModel
 from occpos.estimate.estimator import PositionEstimator, box_bottom_cue
+from occpos.estimate.heading import rotate_offsets
 from occpos.pose.keypoints import FrameKeypoints, Person
 from occpos.pose.schema import COCO17, NUM_KEYPOINTS
 
@@ -378,6 +382,15 @@ def fit_body(camera: Camera, body: BodyModel, samples: Samples, cfg: EstimateCon
                                "weight of these keypoints to 0 in the input body model")
     new = body.copy()
     C = camera.center
+    # body-frame offsets (body model ``offset``): the truth + the offset turned by each sample's heading is where
+    # the keypoint's axis point stands; samples without a heading (the estimator cannot measure one) keep T
+    target = np.broadcast_to(samples.truth[:, None, :], (len(samples), NUM_KEYPOINTS, 2)).copy()  # (S, 17, 2) m
+    if body.has_offsets and cfg.body_offsets:
+        est = PositionEstimator(camera, body, cfg)
+        headings = np.array([est.heading(samples.person(k), float(samples.heights[k]))[0]
+                             for k in range(len(samples))])
+        for k in np.flatnonzero(np.isfinite(headings)):
+            target[k] += rotate_offsets(body.offsets, float(headings[k]))
     fits: list[KeypointFit] = []
     stds = np.full(NUM_KEYPOINTS, np.nan)
     for i in range(NUM_KEYPOINTS):
@@ -389,13 +402,14 @@ def fit_body(camera: Camera, body: BodyModel, samples: Samples, cfg: EstimateCon
         if ok.sum() < min_samples:
             raise CalibrationError(f"body fit: only {int(ok.sum())} usable rays for {COCO17[i]}")
         g = rays[ok, :2] / rays[ok, 2:3]
-        r, beta, res, fitted = _solve_keypoint(C, g, samples.heights[sel][ok], samples.truth[sel][ok],
-                                               float(body.ratios[i]), fit_ratios)
+        T = target[sel, i][ok]
+        r, beta, res, fitted = _solve_keypoint(C, g, samples.heights[sel][ok], T, float(body.ratios[i]),
+                                               fit_ratios)
         if not 0.0 <= r <= 1.2:
             r, fitted = float(body.ratios[i]), False
             base = C[:2] - C[2] * g
-            beta = np.mean(base + r * samples.heights[sel][ok, None] * g - samples.truth[sel][ok], axis=0)
-            res = base + r * samples.heights[sel][ok, None] * g - beta - samples.truth[sel][ok]
+            beta = np.mean(base + r * samples.heights[sel][ok, None] * g - T, axis=0)
+            res = base + r * samples.heights[sel][ok, None] * g - beta - T
         std = max(float(np.sqrt(np.mean(res ** 2))), _MIN_SIGMA)
         stds[i] = std
         new.ratios[i], new.biases[i], new.sigmas[i] = r, beta, std

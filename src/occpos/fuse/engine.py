@@ -265,7 +265,8 @@ class FusionEngine:
             raise InputError(f"fuse.sync_reference: expected 'frame' or 'seed', got {cfg.fuse.sync_reference!r}")
         self.cfg = cfg
         self.cameras = dict(cameras or {})
-        self.body = None if body is None else (body if isinstance(body, JointBody) else JointBody.from_body(body))
+        self.body = None if body is None else (body if isinstance(body, JointBody) else JointBody.from_body(
+            body, cfg.estimate.body_offsets, cfg.estimate.heading_max_sigma))
         fps = fps or cfg.fuse.fps or None
         self.window = float(cfg.fuse.window) if cfg.fuse.window > 0 else None
         if self.window is None and fps:

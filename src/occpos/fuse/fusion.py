@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from occpos.camera.model import Camera
+from occpos.estimate.heading import HEADING_KEYPOINTS, keypoint_heading, rotate_offsets
 from occpos.estimate.records import PersonEstimate
 from occpos.fuse.messages import EstimateArrays
 
@@ -42,24 +43,30 @@ class JointBody:
     """The body-model arrays the joint estimate needs (from ``occpos.estimate.body.BodyModel``).
 
     ratios (17,) height above the feet / person height; biases (17, 2) metres; weights (17,) (0 = unused);
-    sigmas (17,) horizontal scatter of each keypoint around feet + bias (m, per axis), added to the pixel noise.
+    sigmas (17,) horizontal scatter of each keypoint around feet + bias (m, per axis), added to the pixel noise;
+    offsets (17, 2) body-frame offsets [forward, left] m (zeros: none), turned by each view's measured heading.
     """
 
     ratios: np.ndarray
     biases: np.ndarray
     weights: np.ndarray
     sigmas: np.ndarray | None = None
+    offsets: np.ndarray | None = None
+    heading_max_sigma: float = 0.5  # rad, EstimateConfig.heading_max_sigma
 
     def __post_init__(self) -> None:
         if self.sigmas is None:
             self.sigmas = np.full(17, 0.05)  # BodyModel's default scatter (m)
+        self.offsets = np.zeros((17, 2)) if self.offsets is None else np.asarray(self.offsets, float).reshape(17, 2)
 
     @classmethod
-    def from_body(cls, body: object) -> JointBody:
+    def from_body(cls, body: object, body_offsets: bool = True, heading_max_sigma: float = 0.5) -> JointBody:
+        """From a ``BodyModel``; ``body_offsets`` False (EstimateConfig.body_offsets) drops its offsets."""
         sig = getattr(body, "sigmas", None)
+        off = getattr(body, "offsets", None) if body_offsets else None
         return cls(np.asarray(body.ratios, float).reshape(17), np.asarray(body.biases, float).reshape(17, 2),
                    np.asarray(body.weights, float).reshape(17),
-                   None if sig is None else np.asarray(sig, float).reshape(17))
+                   None if sig is None else np.asarray(sig, float).reshape(17), off, float(heading_max_sigma))
 
 
 def _cameras_label(members: list[PersonEstimate]) -> str:
@@ -244,9 +251,17 @@ def fuse_joint(members: list[PersonEstimate], cameras: dict[str, Camera], body: 
         if not ok.any():
             continue
         n = cam.undistort(kp[ok, :2])                             # (k, 2) normalised image coordinates
-        sig_px = pixel_sigma * _person_pixel_height(kp, body.ratios, ok) / 100.0 / cam.K[0, 0]
+        h_px = _person_pixel_height(kp, body.ratios, ok)
+        sig_px = pixel_sigma * h_px / 100.0 / cam.K[0, 0]
+        beta = body.biases[ok]
+        if np.any(body.offsets[ok] != 0.0):  # body-frame offsets turned by this view's heading (as the estimator)
+            hk = ok & HEADING_KEYPOINTS
+            heading, _ = keypoint_heading(cam, kp[hk, :2], body.ratios[hk] * h_start, body.biases[hk],
+                                          body.offsets[hk], pixel_sigma * h_px / 100.0, body.heading_max_sigma)
+            if math.isfinite(heading):
+                beta = beta + rotate_offsets(body.offsets[ok], heading)
         # body scatter (m) seen at the keypoint's depth, in normalised units: sigma_k / depth
-        Xs = np.c_[start.xy[None] + body.biases[ok], body.ratios[ok] * h_start]
+        Xs = np.c_[start.xy[None] + beta, body.ratios[ok] * h_start]
         depth = np.maximum((Xs @ cam.R.T + cam.tvec)[:, 2], 0.1)
         sig2 = sig_px ** 2 + (body.sigmas[ok] / depth) ** 2
         k = int(ok.sum())
@@ -254,7 +269,7 @@ def fuse_joint(members: list[PersonEstimate], cameras: dict[str, Camera], body: 
         rows_t.append(np.broadcast_to(cam.tvec, (k, 3)))
         obs.append(n)
         ratio.append(body.ratios[ok])
-        bias.append(body.biases[ok])
+        bias.append(beta)
         # inverse variance of each residual (pixel noise + body scatter at its depth) times the confidence;
         # body.weights only select the keypoints: they are the per-camera estimator's floor-point weights, and
         # multiplying them in as well double-counts the scatter (measured: joint 0.047 -> 0.039 m, below the
