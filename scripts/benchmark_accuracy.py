@@ -298,9 +298,10 @@ def pets_checks(work: Path) -> list[dict]:
     return out
 
 
-def pets_error_note(checks: list[dict]) -> list[str]:
+def pets_error_note(checks: list[dict], pets_res: dict | None = None) -> list[str]:
     """Markdown lines: where the keypoints-only estimator's tracked error on frames 0-399 lives (slow / fast,
-    evaluate_pets.error_structure) and how much of it the box method shares (the 'box_cue false' check)."""
+    evaluate_pets.error_structure) and how much of it the box method shares (the 'box_cue false' check); and,
+    from the evaluation frames (``pets_res``), what an oracle removing each person's own mean error leaves."""
     c = next((c for c in checks if c["setting"].get("box_cue") is False), None)
     if c is None:
         return []
@@ -320,7 +321,23 @@ def pets_error_note(checks: list[dict]) -> list[str]:
             "no filter removes; the annotations were placed on key frames, interpolated and smoothed (the "
             "dataset's README, OpenTraj), so that shared slow error is most likely the truth's (not proven: both cues "
             "come from one network, which could err slowly in the same way). MODP >= 0.75 needs a mean matched "
-            "error <= 0.125 m.", ""]
+            "error <= 0.125 m." + _oracle_sentence(pets_res), ""]
+
+
+def _oracle_sentence(pets_res: dict | None) -> str:
+    """' Even an oracle ...' from the evaluation run's tracked error structure, or '' without one."""
+    runs = (pets_res or {}).get("runs") or {}
+    k = next((x for x in runs if x.endswith(" tracked") and not x.startswith("box")), None)
+    st = (runs.get(k) or {}).get("structure") or {}
+    if "person_mean_removed" not in st:
+        return ""
+    r = runs.get(f"{k} + RTS (offline)", {}).get("structure") or {}
+    rts = (f" ({r['person_mean_removed']:.3f} m, MODP {1 - r['person_mean_removed'] / GATE:.3f}, after RTS)"
+           if "person_mean_removed" in r else "")
+    return (f" On frames 400-794, even an oracle that knew every annotated person's own mean error (body shape, "
+            f"clothing, the annotator's box habit) and removed it would leave a tracked mean error of "
+            f"{st['person_mean_removed']:.3f} m (MODP {1 - st['person_mean_removed'] / GATE:.3f}){rts}: the rest "
+            "changes within each person over seconds.")
 
 
 def main() -> int:
@@ -478,7 +495,7 @@ def main() -> int:
                          f"{t['hidden_recall']:.3f} | {s_.get('MODP', float('nan')):.3f} | "
                          f"{f.get('MODP', float('nan')):.3f} |")
         lines.append("")
-        lines += pets_error_note(checks)
+        lines += pets_error_note(checks, pets_res)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_text_atomic(args.out, "\n".join(lines) + "\n")
     print("\n".join(lines))

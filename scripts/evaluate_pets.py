@@ -260,10 +260,11 @@ def error_structure(matches: dict, truth: dict, camera_center: np.ndarray, windo
     """Where the matched error lives: per-match error vectors (estimate - truth; ``matches`` of
     ``evaluate_trajectory``, truth positions looked up by (frame, id)) -> mean |.| of (a) each (track, person)
     pair's constant offset (pairs with >= 10 matches), (b) the slow part (centred ``window``-frame moving
-    average along each pair, offset included) and (c) the fast rest (error - slow part); and the RMS along /
-    across the camera's horizontal viewing ray. A slow part that two independent estimators share points at
-    the truth (the annotations are interpolated between key frames and smoothed), not at jitter a filter could
-    remove.
+    average along each pair, offset included), (c) the fast rest (error - slow part) and (d) what is left after
+    removing each annotated person's own mean error (an oracle no estimator has: the ceiling of a per-person
+    calibration); and the RMS along / across the camera's horizontal viewing ray. A slow part that two
+    independent estimators share points at the truth (the annotations are interpolated between key frames and
+    smoothed), not at jitter a filter could remove.
     """
     e = np.c_[np.asarray(matches["ex"], float), np.asarray(matches["ey"], float)]          # (M, 2) m
     if len(e) == 0:
@@ -282,6 +283,11 @@ def error_structure(matches: dict, truth: dict, camera_center: np.ndarray, windo
             slow[idx] = np.c_[np.convolve(pad[:, 0], ker, "valid"), np.convolve(pad[:, 1], ker, "valid")]
         else:
             slow[idx] = e[idx]
+    person = np.array(gts)
+    per_person = e.copy()
+    for g in np.unique(person):  # an oracle that knew each person's constant error (body shape, annotator habit)
+        sel = person == g
+        per_person[sel] -= e[sel].mean(axis=0)
     g = np.array([truth[(int(f), i)] for f, i in zip(frame, gts, strict=True)], float)   # (M, 2) m
     u = g - np.asarray(camera_center, float)[:2]
     u /= np.linalg.norm(u, axis=1, keepdims=True)                                          # horizontal ray
@@ -290,6 +296,7 @@ def error_structure(matches: dict, truth: dict, camera_center: np.ndarray, windo
             "pair_offset": float(np.linalg.norm(const, axis=1).mean()),
             "slow": float(np.linalg.norm(slow, axis=1).mean()),
             "fast": float(np.linalg.norm(e - slow, axis=1).mean()),
+            "person_mean_removed": float(np.linalg.norm(per_person, axis=1).mean()),
             "along_ray_rms": float(np.sqrt(np.mean(along ** 2))),
             "across_ray_rms": float(np.sqrt(np.mean(across ** 2)))}
 
@@ -388,13 +395,15 @@ def main() -> int:
                      f"{r['hidden_mean_error']:.3f} |")
     lines += ["", f"Error structure (matched errors; slow = {SLOW_WINDOW}-frame moving average along each (track, "
               "person) pair, fast = the rest; mean |.| m):", "",
-              "| run | mean err | pair offset | slow part | fast part | along-ray RMS | across-ray RMS |",
-              "|" + "---|" * 7]
+              "| run | mean err | pair offset | slow part | fast part | along-ray RMS | across-ray RMS | "
+              "w/o each person's mean (oracle) |",
+              "|" + "---|" * 8]
     for name, r in results["runs"].items():
         st = r.get("structure") or {}
         if st and "per-frame" not in name:  # per-frame rows have no tracks: no pairs to split
             lines.append(f"| {name} | {st['mean_error']:.3f} | {st['pair_offset']:.3f} | {st['slow']:.3f} | "
-                         f"{st['fast']:.3f} | {st['along_ray_rms']:.3f} | {st['across_ray_rms']:.3f} |")
+                         f"{st['fast']:.3f} | {st['along_ray_rms']:.3f} | {st['across_ray_rms']:.3f} | "
+                         f"{st['person_mean_removed']:.3f} (MODP {1 - st['person_mean_removed'] / GATE:.3f}) |")
     if results["shared_error"]:
         lines += ["", "Shared error: correlation of the matched errors of the two methods on the (frame, person) pairs "
                   "both matched (x / y):", ""]
