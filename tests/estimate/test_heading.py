@@ -95,3 +95,24 @@ def test_uncertain_heading_removes_no_offsets(thesis_camera):
     person = synth_person(thesis_camera, model, [5.0, 5.5], 1.75)
     e = est.estimate(person, 1.75, 0.01)
     assert math.isnan(e.extra["heading"]) and math.isinf(e.extra["heading_sigma"])
+
+
+def test_swapped_left_right_labels_turn_nothing(thesis_camera):
+    """A pose model that swapped left and right on a person whose face it sees: the points fit the mirror image
+    of the offsets, so no heading is used (turning the offsets by a heading fitted to swapped labels doubled the
+    error, 6.6 vs 3.4 cm, measured) and the estimate is the one without offsets."""
+    flip = [0, 2, 1, 4, 3, 6, 5, 8, 7, 10, 9, 12, 11, 14, 13, 16, 15]
+    body = Body.draw(1.75, np.random.default_rng(0), proportion_sigma=0.0)
+    model = BodyModel.default()
+    on = PositionEstimator(thesis_camera, model, EstimateConfig(box_cue=False))
+    off = PositionEstimator(thesis_camera, model, EstimateConfig(box_cue=False, body_offsets=False))
+    for heading in np.linspace(0, 2 * math.pi, 4, endpoint=False):
+        p = _sim_person(thesis_camera, body, [5.0, 5.5], heading)
+        swapped = Person(p.keypoints[flip], p.score, None)
+        e = on.estimate(swapped, 1.75, 0.01)
+        assert math.isnan(e.extra["heading"])
+        np.testing.assert_allclose(e.xy, off.estimate(swapped, 1.75, 0.01).xy)
+        o = rotate_offsets(model.offsets[HEADING_KEYPOINTS], heading)
+        h, se = procrustes_heading(o, model.offsets[HEADING_KEYPOINTS] * [1.0, -1.0],
+                                   np.full(len(o), 1 / 0.01 ** 2))
+        assert math.isnan(h)  # the mirror image of the offsets fits better than any turn

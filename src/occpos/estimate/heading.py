@@ -32,6 +32,10 @@ _SIGMA_FLOOR = 0.005  # m: floor-plane variance floor (as occpos.estimate.estima
 # Heading weights: 1 / (the floor point's largest pixel-noise variance + this shape term^2). 3 cm: people's own
 # keypoint offsets differ from the model's by a few cm (shoulder breadth varies +-5 % of ~0.4 m); chosen here.
 SHAPE_SIGMA = 0.03
+# The mirror image must fit better by a chi-square difference of 2 x this (4: "two sigma") to refuse the heading:
+# with noise alone a plain comparison refused 37 % of the PETS detections and cost the simulated static scene
+# 0.9 mm (measured here)
+_MIRROR_MARGIN = 2.0
 
 # keypoints whose offset tells the heading: head, shoulders, hips (not the swinging legs, not the arms)
 HEADING_KEYPOINTS = np.isin(np.arange(NUM_KEYPOINTS), [INDEX[n] for n in (
@@ -48,7 +52,10 @@ def rotate_offsets(offsets: np.ndarray, heading: float) -> np.ndarray:
 
 def procrustes_heading(points: np.ndarray, offsets: np.ndarray, weights: np.ndarray) -> tuple[float, float]:
     """(N, 2) floor points m, (N, 2) body-frame offsets m, (N,) weights 1/m^2 -> (heading rad, standard error
-    rad); (NaN, inf) with fewer than 2 points or no spread of offsets."""
+    rad); (NaN, inf) with fewer than 2 points, no spread of offsets, or points that fit the mirror image of the
+    offsets better than any turn of them (a pose model that swapped left and right: turning the offsets by a
+    heading fitted to swapped labels doubles the face's error instead of removing it; measured on noise-free
+    simulated people, thesis camera: 6.6 cm vs 3.4 cm with no offsets removed)."""
     p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     o = np.asarray(offsets, dtype=np.float64).reshape(-1, 2)
     w = np.asarray(weights, dtype=np.float64).reshape(-1)
@@ -64,6 +71,14 @@ def procrustes_heading(points: np.ndarray, offsets: np.ndarray, weights: np.ndar
         return float("nan"), math.inf
     sin_part = float(w @ (oc[:, 0] * q[:, 1] - oc[:, 1] * q[:, 0]))
     cos_part = float(w @ np.einsum("ij,ij->i", oc, q))
+    # the weighted residual of the best turn is sum w |q|^2 + sum w |o|^2 - 2 hypot(sin, cos); the mirror image
+    # (left <-> right, o_left -> -o_left) has the same norms, so the better fit is the larger hypot, and with
+    # inverse-variance weights twice the difference is a chi-square difference (_MIRROR_MARGIN)
+    om = oc * np.array([1.0, -1.0])
+    sin_m = float(w @ (om[:, 0] * q[:, 1] - om[:, 1] * q[:, 0]))
+    cos_m = float(w @ np.einsum("ij,ij->i", om, q))
+    if math.hypot(sin_m, cos_m) - math.hypot(sin_part, cos_part) > _MIRROR_MARGIN:
+        return float("nan"), math.inf
     return math.atan2(sin_part, cos_part), 1.0 / math.sqrt(info)
 
 
