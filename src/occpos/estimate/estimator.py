@@ -54,13 +54,13 @@ import numpy as np
 from occpos.camera.model import Camera
 from occpos.config import EstimateConfig
 from occpos.estimate.body import ANKLES, EYES_EARS, HIPS, KNEES, SHOULDERS, BodyModel
+from occpos.estimate.floor_points import SIGMA_FLOOR as _SIGMA_FLOOR
 from occpos.estimate.floor_points import floor_geometry, projection_jacobian
-from occpos.estimate.heading import HEADING_KEYPOINTS, SHAPE_SIGMA, keypoint_heading, procrustes_heading, rotate_offsets
+from occpos.estimate.heading import HEADING_KEYPOINTS, floor_points_heading, keypoint_heading, rotate_offsets
 from occpos.estimate.records import PersonEstimate
 from occpos.pose.keypoints import Person
 from occpos.pose.schema import NUM_KEYPOINTS
 
-_SIGMA_FLOOR = 0.005  # m: floor-plane variance floor in the weights (avoids singular weights), chosen here
 _GN_ITERS = 8  # Gauss-Newton iterations of 'lsq' (converges in 2-3 from the wmean start, measured here)
 _OUTLIER_K = 2.0  # rejection at sqrt(t^2 + (k sigma)^2): k = 2 keeps ~86 % of honest 2-D points before t helps
 _ELEVATION_SIGNIFICANCE = 3.0  # report z when dz > 3 sigma (brief / issue 4)
@@ -201,19 +201,19 @@ class PositionEstimator:
                                      self.cfg.box_cue_tolerance)
         return (uv[0], "used") if ok[0] else (None, str(why[0]))
 
-    def _heading(self, idx: np.ndarray, p: np.ndarray, V: np.ndarray) -> tuple[float, float]:
+    @property
+    def _offsets_on(self) -> bool:
+        return bool(self.cfg.body_offsets and self.body.has_offsets)
+
+    def _heading(self, idx: np.ndarray, p: np.ndarray, V_pix: np.ndarray) -> tuple[float, float]:
         """(heading rad, standard error rad) from floor points ``p`` (n, 2) m (bias removed) of cues ``idx``
-        (n,) (index 17 = the box: ignored) with floor-plane variances ``V`` (n, 2, 2) m^2; (NaN, inf) when off,
-        without offsets, or less certain than ``cfg.heading_max_sigma``."""
-        if not (self.cfg.body_offsets and self.body.has_offsets):
+        (n,) (index 17 = the box: ignored) with pixel-noise floor-plane variances ``V_pix`` (n, 2, 2) m^2
+        (:func:`occpos.estimate.heading.floor_points_heading`); (NaN, inf) when off or without offsets."""
+        if not self._offsets_on:
             return float("nan"), float("inf")
         sel = (idx < NUM_KEYPOINTS)
         sel[sel] = HEADING_KEYPOINTS[idx[sel]]
-        if np.count_nonzero(sel) < 2:
-            return float("nan"), float("inf")
-        w = 1.0 / (np.linalg.eigvalsh(V[sel])[:, -1] + SHAPE_SIGMA ** 2)
-        h, se = procrustes_heading(p[sel], self.body.offsets[idx[sel]], w)
-        return (h, se) if se <= self.cfg.heading_max_sigma else (float("nan"), float("inf"))
+        return floor_points_heading(p[sel], self.body.offsets[idx[sel]], V_pix[sel], self.cfg.heading_max_sigma)
 
     def _offsets_world(self, idx: np.ndarray, heading: float) -> np.ndarray:
         """(n, 2) world-frame offsets m of cues ``idx`` (the box, index 17: zero) at ``heading`` (NaN: zeros)."""
@@ -227,7 +227,7 @@ class PositionEstimator:
         """(heading rad, standard error rad) of ``person`` (``height`` m) from its head, shoulder and hip floor
         points (:func:`occpos.estimate.heading.keypoint_heading`); (NaN, inf) when off, without offsets, or
         less certain than ``cfg.heading_max_sigma``."""
-        if not (self.cfg.body_offsets and self.body.has_offsets):
+        if not self._offsets_on:
             return float("nan"), float("inf")
         idx = np.flatnonzero(self.usable(person) & HEADING_KEYPOINTS)
         kp, b = person.keypoints, self.body
@@ -289,7 +289,7 @@ class PositionEstimator:
         V_pix = s_px ** 2 * np.einsum("nij,nkj->nik", geo.dxy_duv, geo.dxy_duv)
         V_h = sz[:, None, None] ** 2 * _outer(geo.dxy_dz)
         V_geo = V_pix + V_h + _SIGMA_FLOOR ** 2 * np.eye(2)
-        heading, heading_se = self._heading(idx, p, V_pix + _SIGMA_FLOOR ** 2 * np.eye(2))
+        heading, heading_se = self._heading(idx, p, V_pix)
         if np.isfinite(heading):  # body-frame offsets in world axes join the biases (lsq and the profile too)
             bias = bias + self._offsets_world(idx, heading)
             p = geo.xy - bias
@@ -496,7 +496,7 @@ class PositionEstimator:
         V_pix = s_px ** 2 * np.einsum("nij,nkj->nik", geo.dxy_duv, geo.dxy_duv)
         # body-frame offsets (the heading from the floor points at the default height's planes: a height error
         # moves them together, which the centred rotation fit does not see)
-        heading, _ = self._heading(idx, geo.xy - body.biases[idx], V_pix + _SIGMA_FLOOR ** 2 * np.eye(2))
+        heading, _ = self._heading(idx, geo.xy - body.biases[idx], V_pix)
         beta = body.biases[idx] + self._offsets_world(idx, heading)
         b = geo.xy - z0[:, None] * g - beta                       # (n, 2) m: p_i(0) - beta_i
         A = np.zeros((idx.size, 2, 3))

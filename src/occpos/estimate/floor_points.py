@@ -21,6 +21,8 @@ import numpy as np
 
 from occpos.camera.model import Camera
 
+SIGMA_FLOOR = 0.005  # m: floor-plane variance floor in the weights (avoids singular weights), chosen here
+
 
 @dataclass
 class FloorGeometry:

@@ -26,11 +26,12 @@ import math
 
 import numpy as np
 
+from occpos.estimate.floor_points import SIGMA_FLOOR, floor_geometry
 from occpos.pose.schema import INDEX, NUM_KEYPOINTS
 
-_SIGMA_FLOOR = 0.005  # m: floor-plane variance floor (as occpos.estimate.estimator)
-# Heading weights: 1 / (the floor point's largest pixel-noise variance + this shape term^2). 3 cm: people's own
-# keypoint offsets differ from the model's by a few cm (shoulder breadth varies +-5 % of ~0.4 m); chosen here.
+# Heading weights: 1 / (the floor point's largest pixel-noise variance + the variance floor + this shape term^2).
+# 3 cm: people's own keypoint offsets differ from the model's by a few cm (shoulder breadth varies +-5 % of
+# ~0.4 m); chosen here.
 SHAPE_SIGMA = 0.03
 # The mirror image must fit better by a chi-square difference of 2 x this (4: "two sigma") to refuse the heading:
 # with noise alone a plain comparison refused 37 % of the PETS detections and cost the simulated static scene
@@ -88,16 +89,23 @@ def keypoint_heading(camera, uv: np.ndarray, z: np.ndarray, biases: np.ndarray, 
     (N, 2) body-frame offsets m, pixel noise (px, standard deviation) -> (heading rad, standard error rad);
     (NaN, inf) when fewer than 2 floor points exist or the standard error exceeds ``max_sigma`` rad. The caller
     picks the keypoints (:data:`HEADING_KEYPOINTS`, confident ones)."""
-    from occpos.estimate.floor_points import floor_geometry
-
     if len(uv) < 2:
         return float("nan"), math.inf
     geo = floor_geometry(camera, uv, z)
     ok = geo.valid
-    if np.count_nonzero(ok) < 2:
-        return float("nan"), math.inf
     J = geo.dxy_duv[ok]
-    V = pixel_sigma ** 2 * np.einsum("nij,nkj->nik", J, J) + _SIGMA_FLOOR ** 2 * np.eye(2)
-    w = 1.0 / (np.linalg.eigvalsh(V)[:, -1] + SHAPE_SIGMA ** 2)
-    h, se = procrustes_heading(geo.xy[ok] - np.asarray(biases, float)[ok], np.asarray(offsets, float)[ok], w)
+    return floor_points_heading(geo.xy[ok] - np.asarray(biases, float)[ok], np.asarray(offsets, float)[ok],
+                                pixel_sigma ** 2 * np.einsum("nij,nkj->nik", J, J), max_sigma)
+
+
+def floor_points_heading(points: np.ndarray, offsets: np.ndarray, V_pix: np.ndarray, max_sigma: float
+                         ) -> tuple[float, float]:
+    """(N, 2) floor points m (bias removed), (N, 2) body-frame offsets m, (N, 2, 2) their pixel-noise floor-plane
+    variances m^2 -> (heading rad, standard error rad) of :func:`procrustes_heading` with weights
+    ``1 / (largest eigenvalue of V_pix + SIGMA_FLOOR^2 + SHAPE_SIGMA^2)``; (NaN, inf) with fewer than 2 points
+    or a standard error above ``max_sigma`` rad."""
+    if len(points) < 2:
+        return float("nan"), math.inf
+    w = 1.0 / (np.linalg.eigvalsh(V_pix)[:, -1] + SIGMA_FLOOR ** 2 + SHAPE_SIGMA ** 2)
+    h, se = procrustes_heading(points, offsets, w)
     return (h, se) if se <= max_sigma else (float("nan"), math.inf)
