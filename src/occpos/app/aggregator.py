@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from occpos.app.fuse_job import EXTRA_COLUMNS, FusedOutput, write_json_atomic
+from occpos.app.live import CameraStatus, LiveConsumer, LiveFrame
 from occpos.camera.model import Camera
 from occpos.config import Config
 from occpos.errors import SourceError
@@ -129,12 +130,23 @@ def _decode(batch: list[Any], counters: Counters, max_bytes: int, keypoints: boo
     return msgs
 
 
+def fused_live_frame(ff: FusedFrame, engine: FusionEngine) -> LiveFrame:
+    """The live view of one closed window: its rows, the earliest member's send time as the capture time (an
+    upper bound: the node captured it earlier by its processing time) and every camera's health."""
+    sent = [m.sent for m in ff.macro.messages if np.isfinite(m.sent)]
+    cams = [CameraStatus(name=c, state="stale" if st.stale else ("ok" if st.messages else "lost"),
+                         last_time=st.last_arrival) for c, st in sorted(engine.states.items())]
+    return LiveFrame(frame=ff.macro.index, time=ff.macro.time, capture_time=min(sent) if sent else None,
+                     rows=list(ff.rows), cameras=cams)
+
+
 class _Aggregation:
     """One aggregator run: subscriber, engine, output and counters; :meth:`poll_once` per batch."""
 
     def __init__(self, sub: Subscriber, engine: FusionEngine, out: FusedOutput, cfg: Config,
-                 publish: str | None) -> None:
+                 publish: str | None, live: list[LiveConsumer] | None = None) -> None:
         self.sub, self.engine, self.out, self.cfg, self.publish = sub, engine, out, cfg, publish
+        self.live = list(live or [])  # zones, web console, PLC outputs (occpos.app.live)
         self.counters = Counters()
         self.times = StageTimes()
         self.max_bytes = int(cfg.mqtt.max_message_bytes)
@@ -143,6 +155,10 @@ class _Aggregation:
     def emit(self, frames: list[FusedFrame]) -> None:
         self.out.write_many(frames)
         for ff in frames:
+            if self.live:
+                lf = fused_live_frame(ff, self.engine)
+                for c in self.live:
+                    c.update(lf)
             if self.publish:
                 self.sub.publish(self.publish, encode_tracks(ff.macro.index, ff.macro.time,
                                                              [row_record(r, EXTRA_COLUMNS) for r in ff.rows]))
@@ -192,12 +208,13 @@ def run_aggregator(url: str, topic: str | None, outdir: Path, cfg: Config, *, pu
                    duration: float | None = None, expected: list[str] | None = None,
                    cameras: dict[str, Camera] | None = None, body: BodyModel | None = None,
                    connect_timeout: float = 10.0, progress: bool = True, stop: Any = None,
-                   session: str | None = None) -> dict:
+                   session: str | None = None, live: list[LiveConsumer] | None = None) -> dict:
     """Subscribe, synchronise, fuse, track, write (and publish) until ``duration`` s, ``stop.is_set()`` or Ctrl-C.
 
     ``session``: persistent MQTT session name (see :class:`occpos.fuse.mqtt.Subscriber`): with QoS >= 1 the broker
     keeps what was published while the aggregator was away. ``tls_cert`` / ``tls_key``: client certificate
-    (mutual TLS). Topics are checked before anything is opened (:class:`InputError`)."""
+    (mutual TLS). ``live``: consumers of every closed window (:mod:`occpos.app.live`: zones, web console, PLC
+    outputs), closed at the end. Topics are checked before anything is opened (:class:`InputError`)."""
     if topic:
         check_topic(topic, "--topic", wildcards=True)
     if publish is not None:
@@ -207,7 +224,7 @@ def run_aggregator(url: str, topic: str | None, outdir: Path, cfg: Config, *, pu
     sub = _connect(url, topic, cfg, connect_timeout, username=username, password=password, tls_ca=tls_ca,
                    tls_cert=tls_cert, tls_key=tls_key, session=session)
     engine = FusionEngine(cfg, cameras, body, fps=fps, expected=expected, live=True)
-    run = _Aggregation(sub, engine, FusedOutput(outdir), cfg, publish)
+    run = _Aggregation(sub, engine, FusedOutput(outdir), cfg, publish, live)
     thread_cpu0, process_cpu0 = time.thread_time(), time.process_time()
     t_start = time.time()
     t_end = t_start + duration if duration else float("inf")
@@ -225,6 +242,8 @@ def run_aggregator(url: str, topic: str | None, outdir: Path, cfg: Config, *, pu
             run.emit(engine.flush())
         finally:
             run.out.close()
+            for c in run.live:
+                c.close()
             sub.close()
             summary = run.summary(time.time() - t_start, interrupted, thread_cpu0, process_cpu0)
             write_json_atomic(outdir / "summary.json", summary)

@@ -46,6 +46,7 @@ class JobFrame:
         camera: the stage's camera (K rescaled where the frames' size asked for it).
         image: (H, W, 3) uint8 BGR frame where the job has one, else None.
         detected: True when the keypoints were detected by the pose model in this run (not read from a file).
+        capture_time: wall clock (s, epoch) the frame was captured (live source: received; file: read), or None.
     """
 
     keypoints: FrameKeypoints
@@ -53,6 +54,7 @@ class JobFrame:
     camera: Camera
     image: np.ndarray | None = None
     detected: bool = False
+    capture_time: float | None = None
 
 
 @contextlib.contextmanager

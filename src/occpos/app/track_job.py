@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from occpos.app.live import CameraStatus, LatencyRecorder, LiveConsumer, LiveSink
 from occpos.app.sinks import (
     JobFrame,
     KeypointsSink,
@@ -131,6 +132,7 @@ class Inputs:
     kp_stats: ReadStats = field(default_factory=ReadStats)
     total: int | None = None            # frames expected (progress bar)
     source_info: dict | None = None     # the source's spec, name, size px, fps, frame count (summary.json)
+    latency: LatencyRecorder = field(default_factory=LatencyRecorder)  # capture -> row written (s)
 
 
 @dataclass
@@ -278,6 +280,21 @@ def print_expected_sigma(r: Resolved, camera: Camera) -> None:
     print(format_sigma_table(smap), file=sys.stderr, flush=True)
 
 
+def camera_status(inputs: Inputs) -> list[CameraStatus]:
+    """The job's one camera's health now (its live source's drop and reconnect counts)."""
+    st = inputs.source.stats if inputs.source is not None else None
+    if st is None:
+        return [CameraStatus(name=inputs.camera.name)]
+    return [CameraStatus(name=inputs.camera.name, dropped=st.dropped, reconnects=st.reconnects)]
+
+
+def _live_consumers(r: Resolved, inputs: Inputs, outdir: Path, stack: contextlib.ExitStack) -> list[LiveConsumer]:
+    """The live consumers the job asked for (:mod:`occpos.app.live`), in order: zones first, so that the web
+    console and the PLC outputs see the zone states of the same frame."""
+    consumers: list[LiveConsumer] = []
+    return consumers
+
+
 def _sinks(r: Resolved, inputs: Inputs, stage: CameraStage, outdir: Path,
            stack: contextlib.ExitStack) -> tuple[PositionsSink, list[Sink]]:
     """Every output the job asked for, each entered into ``stack`` (closed on every path, in reverse order)."""
@@ -298,6 +315,9 @@ def _sinks(r: Resolved, inputs: Inputs, stage: CameraStage, outdir: Path,
     if cfg.output.video:
         fps = (inputs.source.fps if inputs.source is not None else None) or r.job.fps
         sinks.append(VideoSink(outdir / "annotated.avi", fps or 10.0))
+    consumers = _live_consumers(r, inputs, outdir, stack)
+    if consumers:
+        sinks.append(LiveSink(consumers, status=lambda: camera_status(inputs)))
     for s in sinks[1:]:
         stack.enter_context(s)  # type: ignore[arg-type]  # every sink is a SinkBase
     return positions, sinks
