@@ -315,6 +315,30 @@ class OutputConfig:
 
 
 @dataclass
+class ZonesConfig:
+    """The live zone layer (``track`` / ``aggregate`` ``--zones``): fault causes and outputs (docs/zones_outputs.md)."""
+
+    latency_budget: float = p(0.0, "s", "a frame decided later than this after its capture turns every zone to "
+                              "fault (reason 'latency'); 0 = the zone file's response_time", ge=0, le=10)
+    measured_latency: bool = p(True, "-", "S uses max(response_time, measured capture-to-decision latency p99) "
+                               "once latency_min_frames were measured; false = the zone file's response_time")
+    latency_min_frames: int = p(50, "frames", "latencies measured before their p99 may raise S", ge=1)
+    coverage_step: float = p(0.1, "m", "grid step of the floor samples around each zone for the coverage check",
+                             ge=0.01, le=5)
+    coverage_margin_px: float = p(0.0, "px", "a floor point counts as seen this far inside the image border",
+                                  ge=0, le=1000)
+    mqtt: bool = p(True, "-", "publish zone states, events and a heartbeat on MQTT (track: --zone-broker, else "
+                   "--publish's broker; aggregate: its --broker)")
+    topic_prefix: str = p("occpos", "-", "MQTT topics PREFIX/zones/NAME/state, PREFIX/zones/events, "
+                          "PREFIX/zones/heartbeat, PREFIX/zones/_all/state (last will)")
+    heartbeat: float = p(0.5, "s", "MQTT heartbeat period (at most 1 s) and OPC UA heartbeat update", gt=0, le=1)
+    opcua_user: str = p("", "-", "OPC UA user allowed to write ActiveZones; empty = ActiveZones is read-only")
+    opcua_password: str = p("", "-", "its password (or OCCPOS_OPCUA_PASSWORD)")
+    opcua_anonymous_read: bool = p(True, "-", "anonymous OPC UA clients may read (never write); false = "
+                                   "only opcua_user may connect")
+
+
+@dataclass
 class Config:
     pose: PoseConfig = field(default_factory=PoseConfig)
     estimate: EstimateConfig = field(default_factory=EstimateConfig)
@@ -323,6 +347,7 @@ class Config:
     fuse: FuseConfig = field(default_factory=FuseConfig)
     mqtt: MqttConfig = field(default_factory=MqttConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
+    zones: ZonesConfig = field(default_factory=ZonesConfig)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)

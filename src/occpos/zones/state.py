@@ -107,20 +107,7 @@ class ZoneMonitor:
 
     def step(self, frame: int, time: float, people: People) -> FrameResult:
         """One delivered frame (capture ``time`` s, non-decreasing) -> decisions for every zone, events."""
-        if self.last_time is not None and time < self.last_time:
-            raise ValueError(f"frame {frame}: time {time} s is before the previous frame's {self.last_time} s")
-        out = FrameResult(events=self.expire(time))
-        meas = self.rule.measure(people)
-        for z in range(len(self.machines)):
-            state, reason, held = self._next(z, meas, time)
-            if state != self.machines[z].state:
-                out.events.append(self._event(z, state, reason, frame, time, time, meas, not held))
-            w = int(meas.worst[z])
-            out.decisions.append(ZoneDecision(frame, time, self.names[z], state,
-                                              float(meas.min_margin[z]) if w >= 0 else float("nan"),
-                                              int(people.track_id[w]) if w >= 0 else -1))
-        self.last_frame, self.last_time = frame, time
-        return out
+        return self.step_forced(frame, time, people, {})
 
     def _next(self, z: int, meas: Measure, time: float) -> tuple[str, str, bool]:
         """The zone's state after this frame, why, and whether the restart interlock holds it protective."""
@@ -151,6 +138,57 @@ class ZoneMonitor:
                        float(meas.sigma_d[w, z]) if meas is not None and w >= 0 else None, reason)
         m.state = state
         return ev
+
+
+    # ------------------------------------------------------------------ live additions (occpos.app.zone_live)
+    def step_forced(self, frame: int, time: float, people: People, faults: dict[int, str]) -> FrameResult:
+        """:meth:`step`, except that every zone index of ``faults`` is decided fault with that reason (the live
+        fault causes: stale cameras, latency over budget, an uncovered band, a failed backend). A forced fault
+        clears the zone's restart-interlock run, so leaving it goes through ``restart_delay`` like leaving
+        protective; the other zones are decided exactly as :meth:`step` decides them."""
+        if self.last_time is not None and time < self.last_time:
+            raise ValueError(f"frame {frame}: time {time} s is before the previous frame's {self.last_time} s")
+        out = FrameResult(events=self.expire(time))
+        meas = self.rule.measure(people)
+        for z in range(len(self.machines)):
+            m = self.machines[z]
+            if z in faults:
+                m.clear_since = None
+                state = FAULT
+                if m.state != FAULT:
+                    out.events.append(self._event(z, FAULT, faults[z], frame, time, time, meas))
+            else:
+                state, reason, held = self._next(z, meas, time)
+                if state != m.state:
+                    out.events.append(self._event(z, state, reason, frame, time, time, meas, not held))
+            w = int(meas.worst[z])
+            out.decisions.append(ZoneDecision(frame, time, self.names[z], state,
+                                              float(meas.min_margin[z]) if w >= 0 else float("nan"),
+                                              int(people.track_id[w]) if w >= 0 else -1))
+        self.last_frame, self.last_time = frame, time
+        return out
+
+    def force_fault(self, reason: str, decided: float) -> list[ZoneEvent]:
+        """Every zone not yet in fault turns fault now (decided at ``decided`` s, the last frame's number and
+        time as its data): a failed backend, the end of the job."""
+        events = []
+        for z, m in enumerate(self.machines):
+            m.clear_since = None
+            if m.state != FAULT:
+                events.append(self._event(z, FAULT, reason, self.last_frame, self.last_time, decided))
+        return events
+
+    def reset_interlock(self, zone: str) -> bool:
+        """Release zone ``zone``'s restart interlock early (an operator's reset): only when the zone is held
+        protective by the interlock alone (the rule has given better than protective since its last frame);
+        takes effect at the next frame. False (nothing changed) otherwise: somebody is inside S, or the zone is
+        clear already, or no frame has been seen since it went protective / fault."""
+        z = self.names.index(zone)
+        m = self.machines[z]
+        if m.state not in (PROTECTIVE, FAULT) or m.clear_since is None:
+            return False
+        m.clear_since = float("-inf")
+        return True
 
 
 def _culprits(rule: SeparationRule, meas: Measure, z: int, state: str) -> list[int]:
