@@ -37,6 +37,7 @@ from occpos.app.sinks import (
     VideoSink,
     whole_frame,
 )
+from occpos.app.zone_live import ZoneOptions, check_zone_options, open_zone_live
 from occpos.atomic import check_output_dir
 from occpos.camera.model import FLOOR_MISS_CAUSES, Camera
 from occpos.config import Config, check_config, load_config
@@ -77,11 +78,16 @@ class TrackJob:
     progress: bool = True
     argv: list[str] = field(default_factory=list)
     overwrite: bool = False             # replace an earlier run's results in outdir (else refused)
+    zones: Path | None = None           # --zones Z.yaml: live safety zones (occpos.app.zone_live)
+    opcua: str | None = None            # --opcua opc.tcp://HOST:PORT: zone states on an OPC UA server
+    modbus: str | None = None           # --modbus HOST:PORT: zone states on a Modbus TCP server
+    zone_broker: str | None = None      # --zone-broker mqtt://HOST:PORT (default: --publish's broker)
 
 
 # every file the job may write in OUTDIR: a folder holding any of them is refused without --overwrite
 OUTPUT_NAMES = ("positions.csv", "positions.jsonl", "summary.json", "positions_smoothed.csv",
-                "positions_smoothed.jsonl", "keypoints.jsonl", "annotated.avi", "map.png")
+                "positions_smoothed.jsonl", "keypoints.jsonl", "annotated.avi", "map.png", "events.jsonl",
+                "zone_states.csv")
 FLOOR_CHECK_FRAMES = 10  # frames with keypoints looked at before deciding whether the rays reach the floor
 FLOOR_MISS_WARN = 0.95   # share of keypoint rays missing the floor that means "almost every" (a wrong convention)
 
@@ -133,6 +139,7 @@ class Inputs:
     total: int | None = None            # frames expected (progress bar)
     source_info: dict | None = None     # the source's spec, name, size px, fps, frame count (summary.json)
     latency: LatencyRecorder = field(default_factory=LatencyRecorder)  # capture -> row written (s)
+    zones: Any = None                   # the live zone consumer (occpos.app.zone_live.ZoneLive) with --zones
 
 
 @dataclass
@@ -213,6 +220,8 @@ def resolve(job: TrackJob) -> Resolved:
         landmarks = load_landmarks(job.landmarks)
     if job.keypoints is not None and not Path(job.keypoints).exists():
         raise InputError(f"{job.keypoints}: keypoints file or folder not found")
+    if job.zones is not None:
+        check_zone_options(zone_options(job), cfg)
     check_output_dir(job.outdir, OUTPUT_NAMES, overwrite=job.overwrite)  # last: every input checked first
     return Resolved(job, cfg, camera, body, landmarks)
 
@@ -292,7 +301,19 @@ def _live_consumers(r: Resolved, inputs: Inputs, outdir: Path, stack: contextlib
     """The live consumers the job asked for (:mod:`occpos.app.live`), in order: zones first, so that the web
     console and the PLC outputs see the zone states of the same frame."""
     consumers: list[LiveConsumer] = []
+    if r.job.zones is not None:  # first: the console and PLC outputs see this frame's zone states
+        inputs.zones = open_zone_live(zone_options(r.job), outdir, r.cfg, cameras=[inputs.camera],
+                                      latency=inputs.latency)
+        stack.callback(inputs.zones.close)  # also when a later sink fails to open (idempotent)
+        consumers.append(inputs.zones)
     return consumers
+
+
+def zone_options(job: TrackJob) -> ZoneOptions:
+    """--zones and its outputs; the zone MQTT output goes to --zone-broker, else to --publish's broker."""
+    assert job.zones is not None
+    return ZoneOptions(zones=job.zones, opcua=job.opcua, modbus=job.modbus,
+                       mqtt_url=job.zone_broker or job.publish)
 
 
 def _sinks(r: Resolved, inputs: Inputs, stage: CameraStage, outdir: Path,
@@ -477,6 +498,10 @@ def run_track(job: TrackJob) -> dict:
         outdir.mkdir(parents=True, exist_ok=True)
         positions, sinks = _sinks(r, inputs, stage, outdir, stack)
         stats = run_loop(job, inputs, stage, sinks)
+        if stats.error is not None and inputs.zones is not None:  # before the job exits with its error
+            cause = ("source" if isinstance(stats.error, SourceError)
+                     else "backend" if inputs.pose is not None else "input")
+            inputs.zones.fault_all(f"{cause}: {stats.error}")
     summary = summarise(r, inputs, stage, positions, sinks, stats, _time.perf_counter() - t_start)
     _write_json(outdir / "summary.json", summary)
     if stats.error is not None:

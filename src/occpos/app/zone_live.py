@@ -44,7 +44,7 @@ import numpy as np
 from occpos.app.live import LatencyRecorder, LiveFrame
 from occpos.camera.model import Camera
 from occpos.config import Config, ZonesConfig
-from occpos.errors import InputError
+from occpos.errors import InputError, SourceError
 from occpos.track.tracker import TrackOutput
 from occpos.zones.coverage import ZoneCoverage, zone_coverage
 from occpos.zones.decision import FAULT, People
@@ -184,8 +184,9 @@ class ZoneLive:
             z = self.names.index(ev.zone)
             self._states[z], self._reasons[z] = ev.state, ev.reason
             self.recent_events.append(ev)
-            if ev.state == FAULT:
-                log.warning("zone %s: fault: %s", ev.zone, ev.reason)
+            if ev.state == FAULT:  # the job's own end is no alarm
+                (log.info if ev.reason.startswith("stopped") else log.warning)("zone %s: fault: %s", ev.zone,
+                                                                               ev.reason)
         self._seq += 1
         self.view = self._make_view(now)
         records = [ev.record() for ev in result.events]
@@ -364,6 +365,14 @@ def check_zone_options(opts: ZoneOptions, cfg: Config) -> ZoneFile:
     return zf
 
 
+def _need(module: str, option: str) -> None:
+    """SourceError (exit 4) naming ``option`` when the PLC extra's ``module`` is not installed."""
+    import importlib.util
+
+    if importlib.util.find_spec(module) is None:
+        raise SourceError(f"{option}: needs {module} (pip install 'occpos[plc]')")
+
+
 def _outputs(opts: ZoneOptions, cfg: Config, names: list[str], stack: contextlib.ExitStack,
              control: list[ZoneLive]) -> list[ZoneOutput]:
     """The outputs asked for, each closed by ``stack`` until the zone consumer owns them."""
@@ -379,6 +388,8 @@ def _outputs(opts: ZoneOptions, cfg: Config, names: list[str], stack: contextlib
     if opts.opcua is not None:
         from occpos.zones.opcua_server import OpcUaZones
 
+        _need("asyncua", "--opcua")
+
         def on_active(active: list[str]) -> None:
             if not control:
                 raise InputError("active zones: the zone layer is not running yet")
@@ -389,6 +400,7 @@ def _outputs(opts: ZoneOptions, cfg: Config, names: list[str], stack: contextlib
     if opts.modbus is not None:
         from occpos.zones.modbus_server import ModbusZones
 
+        _need("pymodbus", "--modbus")
         outputs.append(ModbusZones(opts.modbus, names))
         stack.callback(outputs[-1].close)
     return outputs

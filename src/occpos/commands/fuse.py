@@ -7,10 +7,10 @@ from pathlib import Path
 
 import typer
 
-from occpos.commands import number, usage
+from occpos.commands import number, usage, zone_options
 
 # every file a fuse / aggregate job writes in its output folder (an earlier run's are kept without --overwrite)
-FUSE_OUTPUTS = ("positions.csv", "positions.jsonl", "fused.jsonl", "summary.json")
+FUSE_OUTPUTS = ("positions.csv", "positions.jsonl", "fused.jsonl", "summary.json", "events.jsonl", "zone_states.csv")
 
 
 def _check_outdir(output: Path, overwrite: bool) -> None:
@@ -143,6 +143,12 @@ def aggregate(
                                "keypoints (needs --camera files and keypoints in the messages)."),
     config: Path = typer.Option(None, "--config", help="occpos config YAML (sections fuse, mqtt, track, height)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display."),
+    zones: Path = typer.Option(None, "--zones", help="Zone file Z.yaml (occpos-zones/1, m, s): decide the zones on "
+                               "every fused window, write events.jsonl and zone_states.csv, publish the zone states "
+                               "on --broker (zones.mqtt; topics zones.topic_prefix). The --camera files give the "
+                               "coverage check."),
+    opcua: str = zone_options.OPCUA,
+    modbus: str = zone_options.MODBUS,
 ) -> None:
     """Live aggregator: subscribe to the nodes, synchronise (seed 000 Algorithm 1), fuse, track, write."""
     from occpos.app.aggregator import run_aggregator
@@ -156,10 +162,17 @@ def aggregate(
     bm = _load_body(body) if cfg.fuse.joint else None
     _check_outdir(output, overwrite)
     expected = [c.strip() for c in cameras.split(",") if c.strip()] if cameras else None
-    s = run_aggregator(broker, topic, output, cfg, publish=publish, username=username, password=password,
-                       tls_ca=_path(tls_ca), tls_cert=_path(tls_cert), tls_key=_path(tls_key), fps=fps,
-                       duration=duration, expected=expected, cameras=cams, body=bm, progress=not quiet,
-                       connect_timeout=connect_timeout, session=session)
+    live = _aggregate_zones(zones, opcua, modbus, output, cfg, list(cams.values()), broker=broker,
+                            username=username, password=password, tls_ca=_path(tls_ca), tls_cert=_path(tls_cert),
+                            tls_key=_path(tls_key), connect_timeout=connect_timeout)
+    try:
+        s = run_aggregator(broker, topic, output, cfg, publish=publish, username=username, password=password,
+                           tls_ca=_path(tls_ca), tls_cert=_path(tls_cert), tls_key=_path(tls_key), fps=fps,
+                           duration=duration, expected=expected, cameras=cams, body=bm, progress=not quiet,
+                           connect_timeout=connect_timeout, session=session, live=live)
+    finally:
+        for c in live:  # also when the aggregator could not start (closing twice is a no-op)
+            c.close()
     sync = s.get("sync", {})
     stale = [c for c, v in s["cameras"].items() if v["stale_events"]]
     typer.echo(f"received {s['received']} messages from {len(s['cameras'])} cameras, {s['fused_frames']} "
@@ -167,6 +180,19 @@ def aggregate(
                f"{sum(sync.get('late', {}).values())}, duplicate {sum(sync.get('duplicate', {}).values())}; dropped "
                + ", ".join(f"{k} {v}" for k, v in s["dropped"].items())
                + (f"; cameras that stopped publishing: {', '.join(stale)}" if stale else ""))
+
+
+def _aggregate_zones(zones: Path | None, opcua: str | None, modbus: str | None, output: Path, cfg, cameras: list,
+                     *, broker: str, **auth) -> list:  # noqa: ANN001 - Config and Camera, imported lazily
+    """The aggregator's live zone consumer (``--zones``; its MQTT output on the aggregator's broker), or []."""
+    if zones is None:
+        if opcua is not None or modbus is not None:
+            raise usage("--opcua and --modbus need --zones Z.yaml")
+        return []
+    from occpos.app.zone_live import ZoneOptions, open_zone_live
+
+    opts = ZoneOptions(zones=zones, opcua=opcua, modbus=modbus, mqtt_url=broker, **auth)
+    return [open_zone_live(opts, output, cfg, cameras=cameras)]
 
 
 def publish(
@@ -222,5 +248,5 @@ def publish(
 def register(app: typer.Typer) -> None:
     """Add ``fuse``, ``aggregate`` and ``publish``."""
     app.command("fuse")(fuse)
-    app.command("aggregate")(aggregate)
+    app.command("aggregate", help=f"{aggregate.__doc__}\n\n{zone_options.ZONES_NOTE}")(aggregate)
     app.command("publish")(publish)

@@ -7,13 +7,29 @@ from pathlib import Path
 
 import typer
 
-from occpos.commands import number
+from occpos.commands import number, zone_options
+
+TRACK_HELP = f"""Track people on the floor (metres) from a video/stream or a keypoints file; outputs flushed per
+frame.
+
+Ctrl-C / SIGTERM stops cleanly: every written line is complete and summary.json says "interrupted".
+
+{zone_options.ZONES_NOTE}"""
+
+
+def _zones_given(zones: Path | None, *outputs: str | None) -> Path | None:
+    """``--zones``; the zone outputs without it are a usage error (exit 2)."""
+    from occpos.commands import usage
+
+    if zones is None and any(o is not None for o in outputs):
+        raise usage("--opcua, --modbus and --zone-broker need --zones Z.yaml")
+    return zones
 
 
 def register(app: typer.Typer) -> None:
     """Add ``track`` to the app."""
 
-    @app.command("track")
+    @app.command("track", help=TRACK_HELP)
     def track(
         source: str = typer.Argument(None, help="Frames: video file, image folder/glob, webcam index or "
                                      "rtsp:// / http(s):// URL. With --keypoints only used for --video."),
@@ -51,17 +67,24 @@ def register(app: typer.Typer) -> None:
                                   help="Frame rate in frames/s of the source (overrides the "
                                   "file header; times = index / fps)."),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display (frames/s)."),
+        zones: Path = typer.Option(None, "--zones", help="Zone file Z.yaml (occpos-zones/1, m, s): decide the "
+                                   "zones live and write events.jsonl and zone_states.csv in the output folder "
+                                   "(docs/zones_outputs.md)."),
+        opcua: str = zone_options.OPCUA,
+        modbus: str = zone_options.MODBUS,
+        zone_broker: str = typer.Option(None, "--zone-broker", help="With --zones: publish the zone states, "
+                                        "events and a heartbeat to mqtt://HOST:PORT (default: the --publish "
+                                        "broker, if any; topics zones.topic_prefix)."),
     ) -> None:
-        """Track people on the floor (metres) from a video/stream or a keypoints file; outputs flushed per frame.
-
-        Ctrl-C / SIGTERM stops cleanly: every written line is complete and summary.json says "interrupted".
-        """
+        """Track people on the floor (metres): the command's help is :data:`TRACK_HELP`."""
         from occpos.app.track_job import TrackJob, run_track
 
         s = run_track(TrackJob(outdir=outdir, camera=camera, source=source, keypoints=keypoints, body=body,
                                config=config, video=video, map=map_, smooth=smooth, method=method,
                                max_frames=max_frames, rescale=rescale, publish=publish, landmarks=landmarks,
-                               fps=fps, progress=not quiet, argv=sys.argv[1:], overwrite=overwrite))
+                               fps=fps, progress=not quiet, argv=sys.argv[1:], overwrite=overwrite,
+                               zones=_zones_given(zones, opcua, modbus, zone_broker), opcua=opcua, modbus=modbus,
+                               zone_broker=zone_broker))
         n = len(s["tracks"])
         typer.echo(f"{s['frames']['processed']} frames, {n} tracks, {s['rows']} rows, {s['fps']} frames/s -> "
                    f"{outdir}/positions.csv", err=True)
