@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from occpos.cli import main
+from occpos.errors import InputError
 
 REPO = Path(__file__).resolve().parents[2]
 # S = 1.6 * (0.1 + 0.1) = 0.32 m, warning to 0.82 m; the walker of thesis_walk goes along x = 5 m from y = 1.5 m
@@ -150,3 +151,62 @@ def test_aggregate_with_zones(walk, broker, tmp_path):
     msgs = dict(_sub(broker, "occpos/zones/+/state", 2))  # retained on the aggregator's broker
     assert msgs["occpos/zones/press/state"]["state"] == "fault"  # the run ended
     assert msgs["occpos/zones/_all/state"]["state"] == "fault"
+
+
+def _events(out: Path) -> list[dict]:
+    return [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
+
+
+def test_track_input_error_leaves_every_zone_in_fault(walk, tmp_path):
+    lines = (walk / "sim" / "irl.jsonl").read_text().splitlines()
+    lines[30] = '{"format": "occpos-keypoints/1", "frame": "x"'
+    kp = tmp_path / "kp.jsonl"
+    kp.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "t"
+    assert main(["track", "--keypoints", str(kp), "--camera", str(walk / "sim" / "irl.yaml"), "--zones",
+                 str(walk / "zones.yaml"), "-o", str(out), "--no-map", "--quiet"]) == 3
+    last = _events(out)[-1]
+    assert last["state"] == "fault" and last["reason"].startswith(f"input: {kp}")
+
+
+class _FailingPose:
+    """A pose model whose inference fails on the third frame."""
+
+    sha256 = "0" * 64
+
+    def __init__(self, exc: Exception) -> None:
+        self.exc, self.calls = exc, 0
+
+    def info(self) -> dict:
+        return {"path": "failing.onnx"}
+
+    def frame_keypoints(self, image, frame, time_s, source, roi):
+        from occpos.pose.keypoints import FrameKeypoints
+
+        self.calls += 1
+        if self.calls == 3:
+            raise self.exc
+        return FrameKeypoints(frame=frame, time=time_s, width=64, height=48, people=[], source=source)
+
+
+@pytest.mark.parametrize("exc, reason", [(RuntimeError("inference failed"), "backend: the job failed (RuntimeError: "
+                                          "inference failed)"),
+                                         (InputError("model.onnx: bad output"), "backend: model.onnx: bad output")])
+def test_pose_backend_failure_turns_every_zone_to_fault(exc, reason, walk, tmp_path, monkeypatch):
+    from occpos.app import track_job
+    from occpos.camera.io import save_camera
+    from sources_media import write_mjpeg_avi
+    from testkit import look_at_camera
+
+    video = write_mjpeg_avi(tmp_path / "v.avi", 6, size=(64, 48))
+    cam = look_at_camera(center=[5.0, 0.0, 3.0], target=[5.0, 6.0, 0.0], size=(64, 48), name="c",
+                         K=[[60.0, 0, 32.0], [0, 60.0, 24.0], [0, 0, 1]], dist=[0, 0, 0, 0, 0])
+    save_camera(cam, tmp_path / "cam.yaml")
+    monkeypatch.setattr(track_job, "_pose_model", lambda cfg: _FailingPose(exc))
+    job = track_job.TrackJob(outdir=tmp_path / "out", camera=tmp_path / "cam.yaml", source=str(video),
+                             zones=walk / "zones.yaml", map=False, progress=False)
+    with pytest.raises(type(exc)):
+        track_job.run_track(job)
+    events = _events(tmp_path / "out")
+    assert events[-1]["state"] == "fault" and events[-1]["reason"] == reason
+    assert events[-1]["frame"] == 1  # the last frame decided

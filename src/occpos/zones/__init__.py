@@ -13,4 +13,9 @@ Modules (one job each):
 * :mod:`occpos.zones.state`: the per-zone state machine (restart interlock, fault after ``max_age``) and events.
 * :mod:`occpos.zones.output`: ``events.jsonl`` and ``zone_states.csv``, flushed per frame.
 * :mod:`occpos.zones.replay`: ``occpos zones check``: a positions file replayed through the monitor.
+* :mod:`occpos.zones.coverage`: which floor around each zone the cameras see (the 'coverage' fault cause).
+* :mod:`occpos.zones.view`: the live zone snapshot the outputs publish, and the state codes.
+* :mod:`occpos.zones.opcua_server`, :mod:`occpos.zones.modbus_server`: the PLC outputs, each in its own thread
+  and event loop (:mod:`occpos.zones.serve_thread`); the MQTT output and the live consumer are in
+  :mod:`occpos.app.zone_mqtt` and :mod:`occpos.app.zone_live` (docs/zones_outputs.md).
 """
