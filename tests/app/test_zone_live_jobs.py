@@ -16,7 +16,8 @@ from occpos.cli import main
 from occpos.errors import InputError
 
 REPO = Path(__file__).resolve().parents[2]
-# S = 1.6 * (0.1 + 0.1) = 0.32 m, warning to 0.82 m; the walker of thesis_walk goes along x = 5 m from y = 1.5 m
+# S = 1.6 * (0.1 + 0.1) = 0.32 m, warning to 0.82 m; the walker of thesis_walk goes along x = 5 m from y = 1.5 m.
+# max_age 1 s: the live watchdog (wall clock) must not see a stall of this loaded test machine as a lost camera
 ZONES = """format: occpos-zones/1
 approach_speed: 1.6
 stop_time: 0.1
@@ -24,7 +25,7 @@ response_time: 0.1
 intrusion: 0.0
 confidence: 0.95
 restart_delay: 0.5
-max_age: 0.5
+max_age: 1.0
 zones:
   - name: press
     polygon: [[4.6, 6.0], [5.4, 6.0], [5.4, 6.6], [4.6, 6.6]]
@@ -60,14 +61,14 @@ def _times(path: Path) -> dict[int, float]:
 
 def _check_against_replay(out: Path, zones: Path, tmp: Path) -> dict[int, str]:
     """``zones check`` on out/positions.csv gives the live states on every frame with rows, except within
-    restart_delay (0.5 s) of the first row and of the end of a gap without rows longer than max_age (0.5 s): the
+    restart_delay (0.5 s) of the first row and of the end of a gap without rows longer than max_age (1 s): the
     live run decided the empty frames there (clear, nobody tracked; its interlock run started on them), the
     replay cannot know them and reads such a gap as a fault (occpos.zones.replay)."""
     assert main(["zones", "check", str(out / "positions.csv"), "--zones", str(zones), "-o", str(tmp)]) == 0
     live, replay = _states(out / "zone_states.csv"), _states(tmp / "zone_states.csv")
     t = _times(tmp / "zone_states.csv")
     times = sorted(t.values())
-    restarts = [times[0]] + [b for a, b in zip(times, times[1:], strict=False) if b - a > 0.5 + 1e-9]
+    restarts = [times[0]] + [b for a, b in zip(times, times[1:], strict=False) if b - a > 1.0 + 1e-9]
     compared = {f: s for f, s in replay.items() if not any(0 <= t[f] - r < 0.5 - 1e-9 for r in restarts)}
     assert len(compared) > 40
     assert {f: live[f] for f in compared} == compared
@@ -90,7 +91,7 @@ def test_track_keypoints_with_zones_matches_zones_check(walk, tmp_path, capsys):
 def test_track_zone_errors(walk, tmp_path, capsys):
     kp, cam = str(walk / "sim" / "irl.jsonl"), str(walk / "sim" / "irl.yaml")
     bad = tmp_path / "bad.yaml"
-    bad.write_text(ZONES.replace("max_age: 0.5", "max_age: 500"))
+    bad.write_text(ZONES.replace("max_age: 1.0", "max_age: 500"))
     assert main(["track", "--keypoints", kp, "--camera", cam, "--zones", str(bad), "-o", str(tmp_path / "a")]) == 3
     assert "max_age" in capsys.readouterr().err
     assert not (tmp_path / "a").exists()  # refused before anything was opened
@@ -146,6 +147,7 @@ def test_aggregate_with_zones(walk, broker, tmp_path):
     compared = _check_against_replay(out, walk / "zones.yaml", tmp_path / "check")
     assert {"clear", "protective"} <= set(compared.values())
     events = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
+    assert any(e["reason"].startswith("stale: no data for more than max_age") for e in events)  # node ended
     lat = [e["latency"] for e in events if e["latency"] is not None]
     assert lat and all(0 <= v < 5 for v in lat)  # capture (the node's send time) to decision, wall clock
     msgs = dict(_sub(broker, "occpos/zones/+/state", 2))  # retained on the aggregator's broker

@@ -203,3 +203,35 @@ def test_mqtt_last_will_turns_every_zone_to_fault_on_sigkill(broker, tmp_path):
     finally:
         proc.kill()
         proc.wait()
+
+
+def test_open_zone_live_wires_opcua_control_and_modbus(tmp_path):
+    """The job's factory: an OPC UA user's ActiveZones write reaches the zone layer, which the Modbus server then
+    shows (the inactive zone's coil 0, register 4)."""
+    from pymodbus.client import ModbusTcpClient
+
+    from occpos.app.live import CameraStatus, LiveFrame
+    from occpos.app.zone_live import ZoneOptions, open_zone_live
+    from occpos.config import Config
+
+    zones = tmp_path / "z.yaml"
+    zones.write_text("format: occpos-zones/1\napproach_speed: 1.6\nstop_time: 0.1\nresponse_time: 0.1\n"
+                     "intrusion: 0.0\nconfidence: 0.95\nrestart_delay: 0.0\nmax_age: 5.0\nzones:\n"
+                     "  - {name: a, polygon: [[0, 0], [1, 0], [1, 1]], warning_margin: 0.5}\n"
+                     "  - {name: b, polygon: [[5, 0], [6, 0], [6, 1]], warning_margin: 0.5}\n")
+    cfg = Config()
+    cfg.zones.opcua_user, cfg.zones.opcua_password = "plc", "pw"
+    opc, mb = f"opc.tcp://127.0.0.1:{free_port()}", free_port()
+    zl = open_zone_live(ZoneOptions(zones=zones, opcua=opc, modbus=f"127.0.0.1:{mb}"), tmp_path / "out", cfg)
+    try:
+        zl.update(LiveFrame(0, 0.0, None, [], [CameraStatus("cam")]))  # nobody: both clear
+        client = ModbusTcpClient("127.0.0.1", port=mb)
+        assert client.connect()
+        assert client.read_coils(0, count=2).bits[:2] == [True, True]
+        asyncio.run(_write_active(opc, ["b"], "plc", "pw"))
+        assert _wait_for(lambda: zl.view.active == ("b",))
+        assert client.read_coils(0, count=2).bits[:2] == [False, True]
+        assert client.read_holding_registers(0, count=2).registers == [4, 3]
+        client.close()
+    finally:
+        zl.close()
