@@ -130,7 +130,7 @@ def test_aggregate_with_zones(walk, broker, tmp_path):
     from occpos.estimate.body import BodyModel
 
     out = tmp_path / "agg"
-    args = ["aggregate", "--broker", broker.url, "-o", str(out), "--fps", "10", "--duration", "7",
+    args = ["aggregate", "--broker", broker.url, "-o", str(out), "--fps", "10", "--duration", "5",
             "--cameras", "irl", "--camera", str(walk / "sim" / "irl.yaml"), "--zones", str(walk / "zones.yaml"),
             "--config", str(walk / "cfg.yaml"), "--quiet"]
     agg = subprocess.Popen([sys.executable, "-m", "occpos.cli", *args], stdout=subprocess.PIPE,

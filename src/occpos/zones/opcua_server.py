@@ -37,7 +37,7 @@ from typing import Any
 
 from occpos.config import ZonesConfig
 from occpos.errors import InputError
-from occpos.zones.serve_thread import LoopThread, parse_opcua
+from occpos.zones.serve_thread import LoopThread, check_free, parse_opcua
 from occpos.zones.view import ZoneView
 
 log = logging.getLogger("occpos.zones")
@@ -105,6 +105,7 @@ class OpcUaZones:
         self._view: ZoneView | None = None
         self._lock = threading.Lock()
         self._stopping: asyncio.Event | None = None
+        check_free(self.host, self.port, f"--opcua {endpoint}")  # fail fast: asyncua takes seconds to init
         self._thread = LoopThread("occpos-opcua")
         self._thread.start(self._main, f"--opcua {endpoint}")
 

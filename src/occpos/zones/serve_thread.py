@@ -7,6 +7,7 @@ in use becomes a :class:`SourceError` (exit 4, one line) in the caller's thread,
 from __future__ import annotations
 
 import asyncio
+import socket
 import threading
 from collections.abc import Callable, Coroutine
 from typing import Any
@@ -38,6 +39,16 @@ def parse_opcua(url: str, what: str = "--opcua") -> tuple[str, int]:
     if parts is None or parts.scheme != "opc.tcp" or not parts.hostname or port is None or not 1 <= port <= 65535:
         raise InputError(f"{what}: expected opc.tcp://HOST:PORT with a port in 1..65535, got {url!r}")
     return parts.hostname, port
+
+
+def check_free(host: str, port: int, what: str) -> None:
+    """SourceError (exit 4, one line) when ``host:port`` cannot be bound now (in use, or not this machine's)."""
+    try:
+        with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as s:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            s.bind((host, port))
+    except OSError as exc:
+        raise SourceError(f"{what}: cannot serve ({exc.strerror or exc})") from None
 
 
 class LoopThread:
