@@ -331,7 +331,7 @@ class ZonesConfig:
                    "--publish's broker; aggregate: its --broker)")
     topic_prefix: str = p("occpos", "-", "MQTT topics PREFIX/zones/NAME/state, PREFIX/zones/events, "
                           "PREFIX/zones/heartbeat, PREFIX/zones/_all/state (last will)")
-    heartbeat: float = p(0.5, "s", "MQTT heartbeat period (at most 1 s) and OPC UA heartbeat update", gt=0, le=1)
+    heartbeat: float = p(0.5, "s", "period of the MQTT heartbeat PREFIX/zones/heartbeat (at most 1 s)", gt=0, le=1)
     opcua_user: str = p("", "-", "OPC UA user allowed to write ActiveZones; empty = ActiveZones is read-only")
     opcua_password: str = p("", "-", "its password (or OCCPOS_OPCUA_PASSWORD)")
     opcua_anonymous_read: bool = p(True, "-", "anonymous OPC UA clients may read (never write); false = "

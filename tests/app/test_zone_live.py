@@ -216,6 +216,8 @@ def test_reset_interlock_and_active_set(tmp_path):
     with pytest.raises(InputError, match="not in"):
         zl.reset_interlock("nope")
     zl.set_active(["far"])
+    view, last, recent = zl.snapshot()
+    assert view is zl.view and last is zl.last and recent[-1] is zl.recent_events[-1]
     assert [z.state for z in zl.view.zones] == ["inactive", "protective"] and zl.view.active == ("far",)
     _, states = read_out(tmp_path / "out")
     assert states[-2]["state"] == "clear"  # the files keep the decided state of the inactive zone

@@ -7,6 +7,7 @@ import csv
 import json
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -32,8 +33,7 @@ zones:
     warning_margin: 0.5
 """
 # the live S is pinned to the zone file's response time (the replay has no latency to measure); the node replays
-# at 4x real time with a live clock, stamping times up to ~8 s ahead of the wall clock
-# at 4x real time with a live clock, stamping times up to ~8 s ahead of the wall clock. The latency budget is
+# at 8x real time with a live clock, stamping times up to ~9 s ahead of the wall clock. The latency budget is
 # widened: on a loaded test machine a window is sometimes decided > 0.1 s (the zone file's response_time) after
 # its capture, a real 'latency' fault the replay cannot have (tests/app/test_zone_live.py tests that cause).
 PINNED = "zones:\n  measured_latency: false\n  latency_budget: 5.0\nfuse:\n  max_clock_skew: 10.0\n"
@@ -141,7 +141,7 @@ def test_aggregate_with_zones(walk, broker, tmp_path):
     time.sleep(0.3)
     t0 = time.time() + 0.3
     run_node(Camera.load(walk / "sim" / "irl.yaml"), walk / "sim" / "irl.jsonl", broker.url, Config(),
-             BodyModel.default(), speed=4.0, start_at=t0, time_base=t0)
+             BodyModel.default(), speed=8.0, start_at=t0, time_base=t0)
     _, stderr = agg.communicate(timeout=30)
     assert agg.returncode == 0, stderr
     compared = _check_against_replay(out, walk / "zones.yaml", tmp_path / "check")
@@ -212,3 +212,26 @@ def test_pose_backend_failure_turns_every_zone_to_fault(exc, reason, walk, tmp_p
     events = _events(tmp_path / "out")
     assert events[-1]["state"] == "fault" and events[-1]["reason"] == reason
     assert events[-1]["frame"] == 1  # the last frame decided
+
+
+def test_track_zone_states_on_mqtt(walk, broker, tmp_path):
+    """--zone-broker: the retained zone state and the liveness topic after the run (fault: the job ended), and
+    the events on PREFIX/zones/events as they were written."""
+    from test_zone_live_outputs import _sub
+
+    cfg = tmp_path / "cfg.yaml"
+    cfg.write_text(PINNED.replace("zones:\n", "zones:\n  topic_prefix: cell7\n"))
+    got: list = []
+    sub = threading.Thread(target=lambda: got.extend(_sub(broker, "cell7/zones/events", 4, timeout=20)))
+    sub.start()
+    time.sleep(0.5)
+    assert main(["track", "--keypoints", str(walk / "sim" / "irl.jsonl"), "--camera", str(walk / "sim" / "irl.yaml"),
+                 "--zones", str(walk / "zones.yaml"), "--zone-broker", broker.url, "--config", str(cfg),
+                 "-o", str(tmp_path / "t"), "--no-map", "--quiet"]) == 0
+    sub.join(25)
+    written = _events(tmp_path / "t")
+    assert [e for _, e in got] == written[:4]
+    msgs = dict(_sub(broker, "cell7/zones/+/state", 2))
+    assert msgs["cell7/zones/press/state"]["state"] == "fault"
+    assert msgs["cell7/zones/press/state"]["reason"].startswith("stopped")
+    assert msgs["cell7/zones/_all/state"]["state"] == "fault"

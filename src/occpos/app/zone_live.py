@@ -21,8 +21,8 @@ OUTDIR/events.jsonl and OUTDIR/zone_states.csv are written and flushed (the same
 * **Active zone set** (:meth:`ZoneLive.set_active`): zones outside it are still decided and written to the files
   (so a zone switched back on has its true state and interlock at once); the outputs show them 'inactive'.
 
-Thread-safe: one lock guards the monitor and the public state (``last``, ``recent_events``), which the web
-console and the servers read from their own threads.
+Thread-safe: one lock (``lock``) guards the monitor and the public state (``last``, ``recent_events``, ``view``);
+another thread (the web console) reads them with :meth:`ZoneLive.snapshot`, or under ``with zl.lock:``.
 """
 
 from __future__ import annotations
@@ -198,6 +198,11 @@ class ZoneLive:
                                  self._margins[z][1], self._reasons[z], self._frame)
                       for z, n in enumerate(self.names))
         return ZoneView(self._seq, now, zones, float(self.monitor.rule.separation), tuple(self._active))
+
+    def snapshot(self) -> tuple[ZoneView, FrameResult | None, list[ZoneEvent]]:
+        """(the latest view, the latest frame's result, the recent events oldest first), read under the lock."""
+        with self.lock:
+            return self.view, self.last, list(self.recent_events)
 
     # ------------------------------------------------------------------ separation and coverage
     def _separation(self, response_time: float) -> float:
