@@ -7,7 +7,7 @@ height.max_height``) is an error naming the file, the dotted key and what was ex
 ``occpos config show`` prints the effective configuration with a comment per parameter.
 
 Sections: ``pose`` (2D pose stage), ``estimate`` (per-person floor position), ``height`` (person height
-filter), ``track`` (Kalman tracker), ``fuse`` (multi-camera), ``mqtt`` (transport), ``output``.
+filter), ``track`` (Kalman tracker), ``fuse`` (multi-camera), ``mqtt`` (transport), ``output``, ``web`` (live console).
 
 To add a parameter: add a field to its section with ``p(default, unit, help, <range>)``; nothing else is needed.
 """
@@ -315,6 +315,24 @@ class OutputConfig:
 
 
 @dataclass
+class WebConfig:
+    """The live console (``--web HOST:PORT``, occpos.app.web)."""
+
+    token_file: str = p("", "path", "file holding the token that write requests (switching the active zones, "
+                        "resetting a restart interlock) must send as 'Authorization: Bearer TOKEN' (>= 16 "
+                        "characters); empty = the console is read-only (writes refused, 403). A file, not the "
+                        "token itself, so that summary.json (which records the config) never holds it")
+    video_fps: float = p(10.0, "frames/s", "/video/CAMERA: most JPEG frames per second sent (never more than the "
+                         "job's frame rate)", gt=0, le=120)
+    jpeg_quality: int = p(75, "-", "/video/CAMERA: JPEG quality (1-100)", ge=1, le=100)
+    max_clients: int = p(16, "-", "WebSocket and video clients served at once; more are refused (503)", ge=1,
+                         le=1000)
+    trail_s: float = p(5.0, "s", "length of each person's trail drawn on the page", ge=0, le=600)
+    map_range: float = p(15.0, "m", "the page's camera coverage is drawn out to this floor distance from each "
+                         "camera (above the horizon the view never meets the floor)", gt=0, le=1000)
+
+
+@dataclass
 class Config:
     pose: PoseConfig = field(default_factory=PoseConfig)
     estimate: EstimateConfig = field(default_factory=EstimateConfig)
@@ -323,6 +341,7 @@ class Config:
     fuse: FuseConfig = field(default_factory=FuseConfig)
     mqtt: MqttConfig = field(default_factory=MqttConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
+    web: WebConfig = field(default_factory=WebConfig)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from occpos.app.live import CameraStatus, LatencyRecorder, LiveConsumer, LiveSink
+from occpos.app.pacing import paced
 from occpos.app.sinks import (
     JobFrame,
     KeypointsSink,
@@ -77,6 +78,8 @@ class TrackJob:
     progress: bool = True
     argv: list[str] = field(default_factory=list)
     overwrite: bool = False             # replace an earlier run's results in outdir (else refused)
+    web: str | None = None              # --web HOST:PORT: serve the live console (occpos.app.web) while running
+    realtime: bool = False              # --realtime: pace the input by its frame times (occpos.app.pacing)
 
 
 # every file the job may write in OUTDIR: a folder holding any of them is refused without --overwrite
@@ -292,6 +295,14 @@ def _live_consumers(r: Resolved, inputs: Inputs, outdir: Path, stack: contextlib
     """The live consumers the job asked for (:mod:`occpos.app.live`), in order: zones first, so that the web
     console and the PLC outputs see the zone states of the same frame."""
     consumers: list[LiveConsumer] = []
+    if r.job.web is not None:  # last: it shows what the consumers before it decided on the same frame
+        from occpos.app.web.launch import open_console
+
+        zones = next((c for c in consumers if hasattr(c, "zone_file")), None)
+        console = open_console(r.job.web, r.cfg.web, [inputs.camera], zones=zones,
+                               broker=r.job.publish or "none")
+        stack.callback(console.close)
+        consumers.append(console)
     return consumers
 
 
@@ -383,7 +394,7 @@ def run_loop(job: TrackJob, inputs: Inputs, stage: CameraStage, sinks: list[Sink
     t_loop = _time.perf_counter()
     try:
         with Progress("tracking", total=inputs.total, unit="frames", enabled=job.progress) as bar:
-            frame_iter = _frames(job, inputs)
+            frame_iter = paced(_frames(job, inputs), lambda it: it[3]) if job.realtime else _frames(job, inputs)
             while True:
                 t0 = _time.perf_counter()
                 item = next(frame_iter, None)

@@ -51,3 +51,13 @@ def option_value(parse: Callable[..., _T], *args: Any) -> _T:
         return parse(*args)
     except InputError as exc:
         raise typer.BadParameter(str(exc)) from None
+
+
+def web_address(value: str | None) -> str | None:
+    """A typer ``callback`` for ``--web HOST:PORT``: a malformed address is a usage error (exit 2)."""
+    if value is None:
+        return value
+    from occpos.app.web.address import parse_address
+
+    option_value(parse_address, value)
+    return value

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from occpos.commands import number
+from occpos.commands import number, web_address
 
 
 def register(app: typer.Typer) -> None:
@@ -51,6 +51,13 @@ def register(app: typer.Typer) -> None:
                                   help="Frame rate in frames/s of the source (overrides the "
                                   "file header; times = index / fps)."),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display (frames/s)."),
+        web: str = typer.Option(None, "--web", callback=web_address, help="Serve the live console (map, "
+                                "zones, health, video, /api/state, /ws, /metrics) on HOST:PORT while the job "
+                                "runs; HOST defaults to 127.0.0.1 (0.0.0.0 only when given), port 0 = any "
+                                "free port (the URL is printed). docs/console.md."),
+        realtime: bool = typer.Option(False, "--realtime", help="Pace the input by its frame times (s): a "
+                                      "keypoints file or video replays as live (never faster; late frames are "
+                                      "not dropped)."),
     ) -> None:
         """Track people on the floor (metres) from a video/stream or a keypoints file; outputs flushed per frame.
 
@@ -61,7 +68,8 @@ def register(app: typer.Typer) -> None:
         s = run_track(TrackJob(outdir=outdir, camera=camera, source=source, keypoints=keypoints, body=body,
                                config=config, video=video, map=map_, smooth=smooth, method=method,
                                max_frames=max_frames, rescale=rescale, publish=publish, landmarks=landmarks,
-                               fps=fps, progress=not quiet, argv=sys.argv[1:], overwrite=overwrite))
+                               fps=fps, progress=not quiet, argv=sys.argv[1:], overwrite=overwrite,
+                               web=web, realtime=realtime))
         n = len(s["tracks"])
         typer.echo(f"{s['frames']['processed']} frames, {n} tracks, {s['rows']} rows, {s['fps']} frames/s -> "
                    f"{outdir}/positions.csv", err=True)
