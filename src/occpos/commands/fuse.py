@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from occpos.commands import number, usage
+from occpos.commands import number, usage, web_address
 
 # every file a fuse / aggregate job writes in its output folder (an earlier run's are kept without --overwrite)
 FUSE_OUTPUTS = ("positions.csv", "positions.jsonl", "fused.jsonl", "summary.json")
@@ -143,6 +143,9 @@ def aggregate(
                                "keypoints (needs --camera files and keypoints in the messages)."),
     config: Path = typer.Option(None, "--config", help="occpos config YAML (sections fuse, mqtt, track, height)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress display."),
+    web: str = typer.Option(None, "--web", callback=web_address, help="Serve the live console (map, zones, "
+                            "health, /api/state, /ws, /metrics) on HOST:PORT while aggregating; HOST defaults to "
+                            "127.0.0.1, port 0 = any free port. docs/console.md."),
 ) -> None:
     """Live aggregator: subscribe to the nodes, synchronise (seed 000 Algorithm 1), fuse, track, write."""
     from occpos.app.aggregator import run_aggregator
@@ -156,10 +159,22 @@ def aggregate(
     bm = _load_body(body) if cfg.fuse.joint else None
     _check_outdir(output, overwrite)
     expected = [c.strip() for c in cameras.split(",") if c.strip()] if cameras else None
-    s = run_aggregator(broker, topic, output, cfg, publish=publish, username=username, password=password,
-                       tls_ca=_path(tls_ca), tls_cert=_path(tls_cert), tls_key=_path(tls_key), fps=fps,
-                       duration=duration, expected=expected, cameras=cams, body=bm, progress=not quiet,
-                       connect_timeout=connect_timeout, session=session)
+    live: list = []
+    console = None
+    if web is not None:  # last of the live consumers: it shows what those before it decided on the same window
+        from occpos.app.web.launch import open_console
+
+        zones = next((c for c in live if hasattr(c, "zone_file")), None)
+        console = open_console(web, cfg.web, list(cams.values()), zones=zones, broker=broker)
+        live.append(console)
+    try:
+        s = run_aggregator(broker, topic, output, cfg, publish=publish, username=username, password=password,
+                           tls_ca=_path(tls_ca), tls_cert=_path(tls_cert), tls_key=_path(tls_key), fps=fps,
+                           duration=duration, expected=expected, cameras=cams, body=bm, progress=not quiet,
+                           connect_timeout=connect_timeout, session=session, live=live)
+    finally:
+        if console is not None:  # also when the aggregator failed before it started (closing twice is a no-op)
+            console.close()
     sync = s.get("sync", {})
     stale = [c for c, v in s["cameras"].items() if v["stale_events"]]
     typer.echo(f"received {s['received']} messages from {len(s['cameras'])} cameras, {s['fused_frames']} "

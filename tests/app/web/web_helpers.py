@@ -52,10 +52,10 @@ def env() -> dict[str, str]:
 
 
 class Job:
-    """``occpos track ... --web 127.0.0.1:0`` as a subprocess; ``url`` once the console listens."""
+    """``occpos COMMAND ... --web 127.0.0.1:0`` as a subprocess; ``url`` once the console listens."""
 
-    def __init__(self, args: list[str], timeout: float = 30.0) -> None:
-        self.proc = subprocess.Popen([sys.executable, "-m", "occpos.cli", "track", *args], env=env(),
+    def __init__(self, args: list[str], timeout: float = 30.0, command: str = "track") -> None:
+        self.proc = subprocess.Popen([sys.executable, "-m", "occpos.cli", command, *args], env=env(),
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                      start_new_session=True)
         self.lines: list[str] = []

@@ -1,0 +1,47 @@
+"""``occpos aggregate --web``: the console of a real aggregator (Mosquitto, an edge node publishing a keypoints
+file in real time) shows the fused rows of the window it serves."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+
+from prometheus_client.parser import text_string_to_metric_families
+from web_helpers import Job, env, get, write_scene
+
+
+def test_aggregate_serves_the_fused_state(tmp_path, broker, thesis_camera):
+    cam, kp = write_scene(tmp_path, thesis_camera, 150)   # 15 s at 10 frames/s: stopped once the state is read
+    out = tmp_path / "out"
+    job = Job(["--broker", broker.url, "-o", str(out), "--camera", str(cam), "--fps", "10", "--duration", "30",
+               "--web", "127.0.0.1:0", "-q"], command="aggregate")
+    assert job.url is not None, "".join(job.lines)
+    node = subprocess.Popen([sys.executable, "-m", "occpos.cli", "publish", "--camera", str(cam),
+                             "--keypoints", str(kp), "--broker", broker.url], env=env(),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        st = None
+        t_end = time.monotonic() + 30
+        while time.monotonic() < t_end:
+            code, body, _ = get(job.url + "api/state")
+            if code == 200 and len(json.loads(body)["people"]) == 2:
+                st = json.loads(body)
+                break
+            time.sleep(0.1)
+        assert st is not None, "no fused state with 2 people"
+        metrics = get(job.url + "metrics")[1].decode()
+    finally:
+        node.terminate()   # the node's own end is tested elsewhere (tests/app/test_fuse_job.py)
+        node.wait(timeout=10)
+        job.stop()
+    rows = [r for r in map(json.loads, (out / "positions.jsonl").read_text().splitlines())
+            if r["frame"] == st["frame"]]
+    assert {(r["track_id"], r["x"], r["y"]) for r in rows} == {(p["track_id"], p["x"], p["y"]) for p in st["people"]}
+    assert all(p["cameras"] == ["irl"] for p in st["people"] if not p["predicted"])
+    health = st["health"]
+    assert [c["name"] for c in health["cameras"]] == ["irl"] and health["cameras"][0]["state"] == "ok"
+    assert health["broker"] == broker.url
+    fams = {f.name for f in text_string_to_metric_families(metrics)}
+    assert {"occpos_frames", "occpos_people", "occpos_fps"} <= fams
