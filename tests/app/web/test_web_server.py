@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import socket
 import time
+import urllib.error
 import urllib.request
 from collections import deque
 
@@ -17,7 +18,7 @@ import cv2
 import numpy as np
 import pytest
 from prometheus_client.parser import text_string_to_metric_families
-from web_helpers import get, post
+from web_helpers import CHROMIUM, Browser, get, post
 
 from occpos.app.live import CameraStatus, LiveFrame
 from occpos.app.web.address import parse_address
@@ -135,13 +136,17 @@ def test_writes_need_the_token(console):
 
 
 def _first_jpeg(url: str) -> tuple[str, bytes]:
+    """The content type and the first JPEG of an MJPEG stream (parts ended by the boundary)."""
     with urllib.request.urlopen(url, timeout=10) as r:
         ctype = r.headers["content-type"]
-        head = b""
-        while b"\r\n\r\n" not in head:
-            head += r.read(1)
-        n = int(next(h for h in head.decode().split("\r\n") if h.lower().startswith("content-length")).split(":")[1])
-        return ctype, r.read(n)
+        boundary = b"--" + ctype.split("boundary=")[1].encode()
+        data = b""
+        while data.count(boundary) < 2:
+            data += r.read1(65536)
+        part = data.split(boundary)[1]
+        head, body = part.split(b"\r\n\r\n", 1)
+        assert b"Content-Type: image/jpeg" in head
+        return ctype, body[:-2]  # the CRLF before the next boundary
 
 
 def test_video_is_mjpeg_with_the_overlay(console, thesis_camera):
@@ -199,3 +204,60 @@ def test_port_in_use_and_bad_addresses(thesis_camera, tmp_path):
         load_token(str(short))
     with pytest.raises(InputError, match="cannot read the token"):
         load_token(str(tmp_path / "missing"))
+
+
+def test_a_foreign_host_header_is_refused(console):
+    """DNS rebinding: a page served from elsewhere that resolves its name to 127.0.0.1 names its own Host."""
+    url = console.server.url
+    push(console, 0, [row(0, 1, 1.0, 1.0)])
+    req = urllib.request.Request(url + "api/state", headers={"Host": "attacker.example"})
+    with pytest.raises(urllib.error.HTTPError) as exc:
+        urllib.request.urlopen(req, timeout=10)
+    assert exc.value.code == 400
+    req = urllib.request.Request(url + "api/state", headers={"Host": f"localhost:{console.server.port}"})
+    with urllib.request.urlopen(req, timeout=10) as r:
+        assert r.status == 200
+
+
+STATE_RGB = {"clear": (46, 125, 50), "warning": (239, 108, 0), "protective": (198, 40, 40), "fault": (106, 27, 154)}
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (Debian package 'chromium')")
+def test_chromium_shows_zones_by_state_and_the_camera_image(console, thesis_camera, tmp_path):
+    w, h = thesis_camera.image_size
+    image = np.full((h, w, 3), 90, np.uint8)
+    for k in range(3):
+        push(console, k, [row(k, 1, 1.0, 1.0), row(k, 2, 4.5, 4.5)], image=image)
+    decided = {d.zone: d.state for d in console.zones_standin.last.decisions}
+    browser = Browser(tmp_path / "profile")
+    try:
+        browser.call("Page.navigate", url=console.server.url)
+        browser.wait_js("window.occpos && occpos.drawn !== null && document.querySelector('#videos img') !== null"
+                        " && document.querySelector('#videos img').naturalWidth > 0")
+        got = browser.js("""(() => { occpos.hold = true;
+            return {press: occpos.toPage(1.8, 0.2), robot: occpos.toPage(7.8, 6.2),
+                    states: [...document.querySelectorAll('#zones td.state')].map(td => td.textContent),
+                    img: document.querySelector('#videos img').naturalWidth}; })()""")
+        shot = browser.screenshot()
+        errors = browser.errors()
+    finally:
+        browser.close()
+    assert not errors, errors
+    assert got["img"] == w                      # the MJPEG stream reached the page
+    assert got["states"] == [decided["press"], decided["robot"]]
+    for zone in ("press", "robot"):
+        u, v = (int(round(c)) for c in got[zone])
+        # drawn at 55 % over lighter tints of itself (and white or the coverage's light blue): the blend keeps the
+        # state's hue, so the nearest hue among the state colours must be the zone's state
+        hue = _hue(shot[v, u])
+        nearest = min(STATE_RGB, key=lambda s: _hue_distance(hue, _hue(np.array(STATE_RGB[s][::-1]))))
+        assert nearest == decided[zone], (zone, decided[zone], shot[v, u])
+
+
+def _hue(bgr) -> float:
+    """Hue (deg, 0-360) of one BGR pixel."""
+    return 2.0 * float(cv2.cvtColor(np.uint8([[bgr]]), cv2.COLOR_BGR2HSV)[0, 0, 0])
+
+
+def _hue_distance(a: float, b: float) -> float:
+    return min(abs(a - b), 360 - abs(a - b))

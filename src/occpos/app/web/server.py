@@ -20,6 +20,8 @@ from typing import Any
 
 import uvicorn
 from starlette.applications import Starlette
+from starlette.middleware import Middleware
+from starlette.middleware.trustedhost import TrustedHostMiddleware
 from starlette.requests import Request
 from starlette.responses import JSONResponse, Response, StreamingResponse
 from starlette.routing import Route, WebSocketRoute
@@ -28,7 +30,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 from occpos.app.web.address import Address
 from occpos.app.web.consumer import WebConsumer
 from occpos.app.web.metrics import CONTENT_TYPE
-from occpos.app.web.video import BOUNDARY, mjpeg_part
+from occpos.app.web.video import BOUNDARY, FIRST_BOUNDARY, mjpeg_part
 from occpos.errors import SourceError
 
 ASSETS = {"index.html": "text/html; charset=utf-8", "console.js": "text/javascript; charset=utf-8",
@@ -172,6 +174,7 @@ async def _mjpeg(console: WebConsumer, feed: Any) -> AsyncIterator[bytes]:
     hub, loop, last = console.hub, asyncio.get_running_loop(), -1
     period = 1.0 / console.cfg.video_fps
     try:
+        yield FIRST_BOUNDARY
         while not hub.closed.is_set():
             event = hub.event
             if feed.seq != last:
@@ -186,8 +189,12 @@ async def _mjpeg(console: WebConsumer, feed: Any) -> AsyncIterator[bytes]:
         hub.leave()
 
 
-def build_app(console: WebConsumer) -> Starlette:
-    """The starlette application of one console."""
+LOOPBACK_NAMES = ["127.0.0.1", "localhost"]
+
+
+def build_app(console: WebConsumer, addr: Address | None = None) -> Starlette:
+    """The starlette application of one console. Bound to 127.0.0.1, requests must name 127.0.0.1 or localhost
+    as their Host (400 otherwise): a web page elsewhere cannot read the console through DNS rebinding."""
     h = _Handlers(console)
 
     @contextlib.asynccontextmanager
@@ -200,7 +207,9 @@ def build_app(console: WebConsumer) -> Starlette:
               Route("/video/{camera}", h.video), WebSocketRoute("/ws", h.ws),
               Route("/api/zones/active", h.set_active, methods=["POST"]),
               Route("/api/zones/{zone}/reset", h.reset, methods=["POST"])]
-    return Starlette(routes=routes, lifespan=lifespan)
+    middleware = ([Middleware(TrustedHostMiddleware, allowed_hosts=LOOPBACK_NAMES)]
+                  if addr is not None and addr.host in LOOPBACK_NAMES else [])
+    return Starlette(routes=routes, lifespan=lifespan, middleware=middleware)
 
 
 def _listen(addr: Address) -> socket.socket:
@@ -226,7 +235,7 @@ class WebServer:
         self.sock = _listen(addr)
         self.port = int(self.sock.getsockname()[1])
         self.url = addr.url(self.port)
-        config = uvicorn.Config(build_app(console), log_level="warning", access_log=False, lifespan="on",
+        config = uvicorn.Config(build_app(console, addr), log_level="warning", access_log=False, lifespan="on",
                                 ws=_WS, timeout_graceful_shutdown=2, ws_ping_interval=None)
         self.server = uvicorn.Server(config)
         self.thread = threading.Thread(target=self._run, name="occpos-web", daemon=True)

@@ -89,7 +89,12 @@ class VideoFeed:
             return self._jpeg
 
 
+_PART_HEAD = f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\n\r\n".encode()
+FIRST_BOUNDARY = _PART_HEAD  # the stream's first bytes
+
+
 def mjpeg_part(jpeg: bytes) -> bytes:
-    """One part of the multipart stream."""
-    head = f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(jpeg)}\r\n\r\n".encode()
-    return head + jpeg + b"\r\n"
+    """One JPEG of the multipart stream followed by the next part's boundary and headers: a browser shows a part
+    only once the next one has begun, so a frame shows at once, not when the next frame comes (a stalled camera's
+    last frame stays visible). The parts carry no Content-Length (the boundary ends them)."""
+    return jpeg + b"\r\n" + _PART_HEAD

@@ -24,8 +24,10 @@ occpos.colour = function (id) {
 // ------------------------------------------------------------------ the map transform (metres <-> canvas px)
 function makeView(canvas, extent) {
   const [x0, y0, x1, y1] = extent;
-  const w = canvas.clientWidth, h = Math.round(w * 0.75);
-  const s = Math.min((w - MARGIN.l - MARGIN.r) / (x1 - x0), (h - MARGIN.t - MARGIN.b) / (y1 - y0));
+  // the canvas' height follows the extent's aspect (metres are square on screen), within 300 px and the window
+  const w = canvas.clientWidth, sw = (w - MARGIN.l - MARGIN.r) / (x1 - x0);
+  const h = Math.round(Math.min(Math.max(sw * (y1 - y0) + MARGIN.t + MARGIN.b, 300), 0.85 * window.innerHeight));
+  const s = Math.min(sw, (h - MARGIN.t - MARGIN.b) / (y1 - y0));
   return { x0, y0, x1, y1, s, w, h,
            px: (x) => MARGIN.l + (x - x0) * s,
            py: (y) => MARGIN.t + (y1 - y) * s };
