@@ -261,3 +261,22 @@ def _hue(bgr) -> float:
 
 def _hue_distance(a: float, b: float) -> float:
     return min(abs(a - b), 360 - abs(a - b))
+
+
+def test_clients_beyond_max_clients_are_turned_away(thesis_camera):
+    from websockets.exceptions import ConnectionClosed
+    from websockets.sync.client import connect
+
+    c = open_console("127.0.0.1:0", WebConfig(max_clients=1), [thesis_camera])
+    try:
+        c.update(LiveFrame(0, 0.0, None, [row(0, 1, 1.0, 1.0)], camera_name="irl",
+                           image=np.zeros((thesis_camera.image_size[1], thesis_camera.image_size[0], 3), np.uint8)))
+        url = c.server.url.replace("http://", "ws://") + "ws"
+        with connect(url, open_timeout=10) as first:
+            assert json.loads(first.recv(timeout=10))["frame"] == 0
+            with connect(url, open_timeout=10) as second, pytest.raises(ConnectionClosed) as exc:
+                second.recv(timeout=10)
+            assert exc.value.rcvd is not None and exc.value.rcvd.code == 1013
+            assert get(c.server.url + "video/irl")[0] == 503
+    finally:
+        c.close()

@@ -88,7 +88,8 @@ class _Handlers:
     async def ws(self, websocket: WebSocket) -> None:
         hub = self.c.hub
         if not hub.admit():
-            await websocket.close(code=1013)  # try again later: max_clients connected
+            await websocket.accept()
+            await websocket.close(code=1013)  # try again later: web.max_clients are connected
             return
         try:
             await websocket.accept()
