@@ -15,13 +15,15 @@ from web_helpers import Job, env, get, write_scene
 def test_aggregate_serves_the_fused_state(tmp_path, broker, thesis_camera):
     cam, kp = write_scene(tmp_path, thesis_camera, 150)   # 15 s at 10 frames/s: stopped once the state is read
     out = tmp_path / "out"
-    job = Job(["--broker", broker.url, "-o", str(out), "--camera", str(cam), "--fps", "10", "--duration", "30",
-               "--web", "127.0.0.1:0", "-q"], command="aggregate")
-    assert job.url is not None, "".join(job.lines)
+    # the node starts alongside the aggregator (what it publishes before the aggregator subscribes is lost:
+    # the file is long enough); --cameras irl: no wait for cameras to announce themselves
     node = subprocess.Popen([sys.executable, "-m", "occpos.cli", "publish", "--camera", str(cam),
                              "--keypoints", str(kp), "--broker", broker.url], env=env(),
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    job = Job(["--broker", broker.url, "-o", str(out), "--camera", str(cam), "--fps", "10", "--duration", "30",
+               "--cameras", "irl", "--web", "127.0.0.1:0", "-q"], command="aggregate")
     try:
+        assert job.url is not None, "".join(job.lines)
         st = None
         t_end = time.monotonic() + 30
         while time.monotonic() < t_end:

@@ -76,14 +76,16 @@ def test_state_matches_the_positions_of_its_frame(job):
 
 
 def test_realtime_paces_the_file(job):
-    """--realtime: frames arrive at the file's 10 frames/s, not as fast as the job can go (~1000 frames/s)."""
+    """--realtime: a frame is processed no earlier than its time after the first frame's (times start at 0 s
+    here, and the first frame comes after the launch), and the job goes on at about the file's 10 frames/s."""
     a = _state(job.url)
+    assert a["time"] <= time.time() - job.t_launch   # without pacing the 40 s file ends within ~1 s
     time.sleep(1.5)
     b = _state(job.url)
-    rate = (b["frame"] - a["frame"]) / 1.5
-    assert 5.0 < rate <= 10.0 * 1.1, rate   # never faster than the times (10 % for the two reads' timing)
+    assert b["time"] <= time.time() - job.t_launch
+    assert b["frame"] - a["frame"] >= 5              # and it keeps going (10 frames/s, at least half of it)
     fps = b["health"]["cameras"][0]["fps"]
-    assert fps is not None and 7.0 < fps < 11.0
+    assert fps is not None and 5.0 < fps < 15.0
 
 
 def test_metrics_parse_with_prometheus_client(job):

@@ -280,3 +280,22 @@ def test_clients_beyond_max_clients_are_turned_away(thesis_camera):
             assert get(c.server.url + "video/irl")[0] == 503
     finally:
         c.close()
+
+
+def test_health_of_fused_cameras_counts_only_fresh_messages():
+    """aggregate: a camera counts as delivering when its last message is newer; one never heard from does not."""
+    from occpos.app.web.state import Health
+
+    now = [1000.0]
+    health = Health(clock=lambda: now[0])
+    for k in range(11):
+        now[0] = 1000.0 + 0.1 * k
+        cams = [CameraStatus("c1", last_time=now[0] - 0.01), CameraStatus("c2", last_time=990.0, state="stale"),
+                CameraStatus("c3", state="lost")]
+        health.observe(LiveFrame(k, 0.1 * k, now[0] - 0.05, [], cameras=cams))
+    got = {c["name"]: c for c in health.cameras_json()}
+    assert got["c1"]["fps"] == pytest.approx(10.0) and got["c1"]["latency_p50"] == pytest.approx(0.05)
+    assert got["c1"]["last_frame_age"] == pytest.approx(0.01)
+    assert got["c2"]["fps"] is None and got["c2"]["last_frame_age"] == pytest.approx(11.0)
+    assert got["c2"]["latency_p50"] == pytest.approx(0.05)   # its one message, in the first window
+    assert got["c3"]["fps"] is None and got["c3"]["last_frame_age"] is None and got["c3"]["state"] == "lost"

@@ -55,6 +55,7 @@ class Job:
     """``occpos COMMAND ... --web 127.0.0.1:0`` as a subprocess; ``url`` once the console listens."""
 
     def __init__(self, args: list[str], timeout: float = 30.0, command: str = "track") -> None:
+        self.t_launch = time.time()  # wall clock (s) before the job starts: its first frame comes later
         self.proc = subprocess.Popen([sys.executable, "-m", "occpos.cli", command, *args], env=env(),
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                      start_new_session=True)

@@ -67,8 +67,8 @@ class Health:
 
     def observe(self, frame: LiveFrame) -> float | None:
         """Record one frame; returns its capture -> now latency (s, None without a capture time). A camera counts
-        as delivering in this frame when its ``last_time`` changed (aggregate) or, without one, when it is the
-        frame's camera or the only one (track)."""
+        as delivering in this frame when its ``last_time`` changed (aggregate; a camera never heard from does not)
+        or, without one, when it is the frame's camera or the only one (track)."""
         now = self.clock()
         latency = now - frame.capture_time if frame.capture_time is not None else None
         statuses = frame.cameras or ([CameraStatus(frame.camera_name)] if frame.camera_name else [])
@@ -76,8 +76,10 @@ class Health:
             for st in statuses:
                 h = self._cams.setdefault(st.name, _CameraHealth())
                 h.status = st
-                fresh = (st.last_time != h.last_key if st.last_time is not None
-                         else st.name == frame.camera_name or len(statuses) == 1)
+                if st.last_time is not None:   # aggregate: a new message since the last window
+                    fresh = st.last_time != h.last_key
+                else:                          # track: its camera delivered this frame
+                    fresh = frame.camera_name is not None and (st.name == frame.camera_name or len(statuses) == 1)
                 if not fresh:
                     continue
                 h.last_key = st.last_time
