@@ -54,10 +54,11 @@ def option_value(parse: Callable[..., _T], *args: Any) -> _T:
 
 
 def web_address(value: str | None) -> str | None:
-    """A typer ``callback`` for ``--web HOST:PORT``: a malformed address is a usage error (exit 2)."""
+    """A typer ``callback`` for ``--web HOST:PORT``: a malformed address is a usage error (exit 2), one that
+    cannot be listened on (a port in use) a source error (exit 4), both before the job opens anything."""
     if value is None:
         return value
-    from occpos.app.web.address import parse_address
+    from occpos.app.web.address import check_free, parse_address
 
-    option_value(parse_address, value)
+    check_free(option_value(parse_address, value))  # a port in use: SourceError (exit 4) before any output
     return value

@@ -23,15 +23,15 @@ def test_bad_address_is_a_usage_error(small, bad, capsys):
     assert "--web: expected HOST:PORT" in err and "Traceback" not in err
 
 
-def test_port_in_use_exits_4_with_one_line(small, capsys):
+def test_port_in_use_exits_4_with_one_line(small, tmp_path, capsys):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         s.listen(1)
         port = s.getsockname()[1]
         assert main([*small, "--web", f"127.0.0.1:{port}"]) == 4
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
-    assert err[-1].startswith(f"occpos: error: --web 127.0.0.1:{port}: cannot listen")
-    assert "Traceback" not in "\n".join(err)
+    assert err == [f"occpos: error: --web 127.0.0.1:{port}: cannot listen (Address already in use)"]
+    assert not (tmp_path / "out").exists()   # refused before the job made its output folder
 
 
 def test_bad_token_file_exits_3(small, tmp_path, capsys):

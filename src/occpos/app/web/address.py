@@ -5,7 +5,7 @@ from __future__ import annotations
 import socket
 from dataclasses import dataclass
 
-from occpos.errors import InputError
+from occpos.errors import InputError, SourceError
 
 DEFAULT_HOST = "127.0.0.1"
 
@@ -41,3 +41,24 @@ def parse_address(text: str, option: str = "--web") -> Address:
     except (socket.gaierror, UnicodeError) as exc:
         raise InputError(f"{want}, got {text!r}: host {host!r} does not resolve ({exc})") from None
     return Address(host, int(port_s))
+
+
+def listen(addr: Address) -> socket.socket:
+    """A listening socket on ``addr``; a port in use or an address not on this machine -> SourceError (exit 4)."""
+    info = socket.getaddrinfo(addr.host, addr.port, type=socket.SOCK_STREAM)[0]
+    sock = socket.socket(info[0], socket.SOCK_STREAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind(info[4])
+        sock.listen(64)
+    except OSError as exc:
+        sock.close()
+        raise SourceError(f"--web {addr.host}:{addr.port}: cannot listen ({exc.strerror or exc})") from None
+    return sock
+
+
+def check_free(addr: Address) -> None:
+    """Fail early (SourceError, exit 4) when ``addr`` cannot be listened on, before a job creates its outputs; the
+    job binds it again when it starts its console (a port taken in between is reported then, the same way)."""
+    if addr.port != 0:
+        listen(addr).close()

@@ -12,7 +12,6 @@ import asyncio
 import contextlib
 import hmac
 import json
-import socket
 import threading
 from collections.abc import AsyncIterator
 from importlib import resources
@@ -27,7 +26,7 @@ from starlette.responses import JSONResponse, Response, StreamingResponse
 from starlette.routing import Route, WebSocketRoute
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
-from occpos.app.web.address import Address
+from occpos.app.web.address import Address, listen
 from occpos.app.web.consumer import WebConsumer
 from occpos.app.web.metrics import CONTENT_TYPE
 from occpos.app.web.video import BOUNDARY, FIRST_BOUNDARY, mjpeg_part
@@ -213,27 +212,12 @@ def build_app(console: WebConsumer, addr: Address | None = None) -> Starlette:
     return Starlette(routes=routes, lifespan=lifespan, middleware=middleware)
 
 
-def _listen(addr: Address) -> socket.socket:
-    """A listening socket on ``addr``; a port in use or an address not on this machine -> SourceError (exit 4)."""
-    info = socket.getaddrinfo(addr.host, addr.port, type=socket.SOCK_STREAM)[0]
-    sock = socket.socket(info[0], socket.SOCK_STREAM)
-    try:
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        sock.bind(info[4])
-        sock.listen(64)
-    except OSError as exc:
-        sock.close()
-        raise SourceError(f"--web {addr.host}:{addr.port}: cannot listen ({exc.strerror or exc})") from None
-    sock.set_inheritable(True)
-    return sock
-
-
 class WebServer:
     """uvicorn serving :func:`build_app` in a daemon thread; ``start`` returns once it accepts connections."""
 
     def __init__(self, console: WebConsumer, addr: Address) -> None:
         self.addr = addr
-        self.sock = _listen(addr)
+        self.sock = listen(addr)
         self.port = int(self.sock.getsockname()[1])
         self.url = addr.url(self.port)
         config = uvicorn.Config(build_app(console, addr), log_level="warning", access_log=False, lifespan="on",
