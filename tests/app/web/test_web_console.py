@@ -11,20 +11,21 @@ import cv2
 import numpy as np
 import pytest
 from prometheus_client.parser import text_string_to_metric_families
-from web_helpers import CHROMIUM, Browser, Job, get, post, write_scene
+from web_helpers import CHROMIUM, Browser, Job, first_jpeg, get, post, small_camera, write_scene, write_video
 
 N_FRAMES = 400  # 40 s at 10 frames/s: the job outlives the checks; the test stops it with Ctrl-C (SIGINT)
 
 
 @pytest.fixture(scope="module")
 def job(tmp_path_factory):
-    from testkit import look_at_camera
-
+    """The job: keypoints of two walkers plus a video SOURCE of the same frames (for /video/irl)."""
     tmp = tmp_path_factory.mktemp("console")
-    camera = look_at_camera(center=[1.0, 5.5, 4.0], target=[5.5, 5.5, 0.0], name="irl")
+    camera = small_camera()
     cam, kp = write_scene(tmp, camera, N_FRAMES)
+    video = write_video(tmp / "frames.avi", N_FRAMES, camera.image_size)
     out = tmp / "out"
-    j = Job(["-c", str(cam), "-k", str(kp), "-o", str(out), "--realtime", "--web", "127.0.0.1:0", "-q"])
+    j = Job([str(video), "-c", str(cam), "-k", str(kp), "-o", str(out), "--realtime", "--web", "127.0.0.1:0",
+             "-q"])
     j.out = out
     j.tmp = tmp
     assert j.url is not None, "".join(j.lines)
@@ -104,6 +105,13 @@ def test_metrics_parse_with_prometheus_client(job):
     assert {s.labels["camera"] for s in fams["occpos_fps"].samples} == {"irl"}
 
 
+def test_video_streams_the_source_frames(job):
+    _state(job.url)
+    ctype, jpeg = first_jpeg(job.url + "video/irl")
+    assert ctype.startswith("multipart/x-mixed-replace")
+    assert cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR).shape == (360, 640, 3)
+
+
 def test_only_assets_are_served_and_writes_need_a_token(job):
     assert get(job.url)[0] == 200 and b"console.js" in get(job.url)[1]
     assert get(job.url + "static/console.js")[0] == 200
@@ -112,7 +120,7 @@ def test_only_assets_are_served_and_writes_need_a_token(job):
                 "static/..%5c..%5cserver.py"):
         code, body, _ = get(job.url + bad)
         assert code == 404 and b"root:" not in body and b"import" not in body, bad
-    assert get(job.url + "video/irl")[0] == 404  # keypoints only: this job has no images
+    assert get(job.url + "video/other")[0] == 404  # no such camera in this job
     code, body = post(job.url + "api/zones/active", {"zones": []})
     assert code == 403 and "read-only" in body["error"]
     code, body = post(job.url + "api/zones/press/reset", {}, token="x" * 32)
@@ -125,7 +133,9 @@ def test_chromium_draws_people_at_their_floor_pixels(job):
     browser = Browser(job.tmp / "profile")
     try:
         browser.call("Page.navigate", url=job.url)
-        browser.wait_js("window.occpos && window.occpos.updates >= 5 && window.occpos.drawn !== null")
+        browser.wait_js("window.occpos && window.occpos.updates >= 5 && window.occpos.drawn !== null"
+                        " && document.querySelector('#videos img') !== null"
+                        " && document.querySelector('#videos img').naturalWidth === 640")
         got = browser.js("""(() => { occpos.hold = true; const s = occpos.drawn;
             return {state: s, updates: occpos.updates,
                     px: s.people.map(p => [p.track_id, ...occpos.toPage(p.x, p.y), occpos.colour(p.track_id)]),

@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 import pytest
 from prometheus_client.parser import text_string_to_metric_families
-from web_helpers import CHROMIUM, Browser, get, post
+from web_helpers import CHROMIUM, Browser, first_jpeg, get, post
 
 from occpos.app.live import CameraStatus, LiveFrame
 from occpos.app.web.address import parse_address
@@ -135,20 +135,6 @@ def test_writes_need_the_token(console):
     assert get(url + "api/zones/active")[0] == 405   # writes are POST only
 
 
-def _first_jpeg(url: str) -> tuple[str, bytes]:
-    """The content type and the first JPEG of an MJPEG stream (parts ended by the boundary)."""
-    with urllib.request.urlopen(url, timeout=10) as r:
-        ctype = r.headers["content-type"]
-        boundary = b"--" + ctype.split("boundary=")[1].encode()
-        data = b""
-        while data.count(boundary) < 2:
-            data += r.read1(65536)
-        part = data.split(boundary)[1]
-        head, body = part.split(b"\r\n\r\n", 1)
-        assert b"Content-Type: image/jpeg" in head
-        return ctype, body[:-2]  # the CRLF before the next boundary
-
-
 def test_video_is_mjpeg_with_the_overlay(console, thesis_camera):
     url = console.server.url
     assert get(url + "video/irl")[0] == 404   # no image yet
@@ -156,7 +142,7 @@ def test_video_is_mjpeg_with_the_overlay(console, thesis_camera):
     image = np.full((h, w, 3), 90, np.uint8)
     push(console, 0, [row(0, 1, 4.0, 5.5)], image=image)
     assert json.loads(get(url + "api/scene")[1])["video"] == ["irl"]
-    ctype, jpeg = _first_jpeg(url + "video/irl")
+    ctype, jpeg = first_jpeg(url + "video/irl")
     assert ctype.startswith("multipart/x-mixed-replace; boundary=")
     img = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
     assert img.shape == (h, w, 3)

@@ -47,6 +47,26 @@ def write_scene(tmp_path: Path, camera: Any, n_frames: int, fps: float = 10.0) -
     return cam, kp
 
 
+def small_camera() -> Any:
+    """The thesis lab camera at a third of its resolution (640 x 360 px), so that a test video stays small."""
+    from testkit import look_at_camera
+
+    K = np.array([[1317.08, 0, 989.35], [0, 1324.36, 581.99], [0, 0, 3.0]]) / 3.0
+    return look_at_camera(center=[1.0, 5.5, 4.0], target=[5.5, 5.5, 0.0], K=K, size=(640, 360), name="irl")
+
+
+def write_video(path: Path, n_frames: int, size: tuple[int, int], fps: float = 10.0) -> Path:
+    """An MJPG .avi of ``n_frames`` grey frames with the frame index written in (the SOURCE of a test job)."""
+    w, h = size
+    out = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), fps, (w, h))
+    for i in range(n_frames):
+        img = np.full((h, w, 3), 70, np.uint8)
+        cv2.putText(img, str(i), (10, 30), cv2.FONT_HERSHEY_SIMPLEX, 1.0, (255, 255, 255), 2)
+        out.write(img)
+    out.release()
+    return path
+
+
 def env() -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": str(REPO / "src") + os.pathsep + os.environ.get("PYTHONPATH", "")}
 
@@ -104,6 +124,20 @@ def post(url: str, body: Any, token: str | None = None) -> tuple[int, dict]:
             return r.status, json.loads(r.read())
     except urllib.error.HTTPError as e:
         return e.code, json.loads(e.read())
+
+
+def first_jpeg(url: str) -> tuple[str, bytes]:
+    """The content type and the first JPEG of an MJPEG stream (parts ended by the boundary)."""
+    with urllib.request.urlopen(url, timeout=10) as r:
+        ctype = r.headers["content-type"]
+        boundary = b"--" + ctype.split("boundary=")[1].encode()
+        data = b""
+        while data.count(boundary) < 2:
+            data += r.read1(65536)
+        part = data.split(boundary)[1]
+        head, body = part.split(b"\r\n\r\n", 1)
+        assert b"Content-Type: image/jpeg" in head
+        return ctype, body[:-2]  # the CRLF before the next boundary
 
 
 class Browser:
