@@ -213,7 +213,7 @@ def test_chromium_shows_zones_by_state_and_the_camera_image(console, thesis_came
     w, h = thesis_camera.image_size
     image = np.full((h, w, 3), 90, np.uint8)
     for k in range(3):
-        push(console, k, [row(k, 1, 1.0, 1.0), row(k, 2, 4.5, 4.5)], image=image)
+        push(console, k, [row(k, 1, 1.0, 1.0), row(k, 2, 4.5, 4.5), row(k, 3, 30.0, 30.0)], image=image)
     decided = {d.zone: d.state for d in console.zones_standin.last.decisions}
     browser = Browser(tmp_path / "profile")
     try:
@@ -221,7 +221,9 @@ def test_chromium_shows_zones_by_state_and_the_camera_image(console, thesis_came
         browser.wait_js("window.occpos && occpos.drawn !== null && document.querySelector('#videos img') !== null"
                         " && document.querySelector('#videos img').naturalWidth > 0")
         got = browser.js("""(() => { occpos.hold = true;
-            return {press: occpos.toPage(1.8, 0.2), robot: occpos.toPage(7.8, 6.2),
+            const r = document.getElementById('map').getBoundingClientRect();
+            return {press: occpos.toPage(1.8, 0.2), robot: occpos.toPage(7.8, 6.2), far: occpos.toPage(30, 30),
+                    canvas: [r.left, r.top, r.right, r.bottom], far_colour: occpos.colour(3),
                     states: [...document.querySelectorAll('#zones td.state')].map(td => td.textContent),
                     img: document.querySelector('#videos img').naturalWidth}; })()""")
         shot = browser.screenshot()
@@ -231,6 +233,13 @@ def test_chromium_shows_zones_by_state_and_the_camera_image(console, thesis_came
     assert not errors, errors
     assert got["img"] == w                      # the MJPEG stream reached the page
     assert got["states"] == [decided["press"], decided["robot"]]
+    # a person beyond the cameras' and zones' extent: the map grows to show it
+    u, v = got["far"]
+    left, top, right, bottom = got["canvas"]
+    assert left < u < right and top < v < bottom
+    c = got["far_colour"]
+    want = np.array([int(c[5:7], 16), int(c[3:5], 16), int(c[1:3], 16)])
+    assert np.abs(shot[int(round(v)), int(round(u))].astype(int) - want).max() <= 12
     for zone in ("press", "robot"):
         u, v = (int(round(c)) for c in got[zone])
         # drawn at 55 % over lighter tints of itself (and white or the coverage's light blue): the blend keeps the

@@ -16,7 +16,7 @@ from occpos.app.live import LiveFrame
 from occpos.app.web.hub import Hub
 from occpos.app.web.metrics import Metrics
 from occpos.app.web.scene import scene_json
-from occpos.app.web.state import Health, state_json, zones_json
+from occpos.app.web.state import Health, state_json
 from occpos.app.web.video import VideoFeed, VideoFrame
 from occpos.camera.model import Camera
 from occpos.config import WebConfig
@@ -103,7 +103,14 @@ class WebConsumer:
     def events(self) -> list[dict[str, Any]]:
         """The zone consumer's recent events (events.jsonl objects), oldest first."""
         recent = getattr(self.zones, "recent_events", None)
-        return [e.record() for e in list(recent)] if recent is not None else []
+        if recent is None:
+            return []
+        for _ in range(10):  # the job thread appends meanwhile: copy again if the deque changed under the copy
+            try:
+                return [e.record() for e in list(recent)]
+            except RuntimeError:
+                continue
+        return []
 
     def zone_names(self) -> list[str]:
         zf = getattr(self.zones, "zone_file", None)
@@ -114,7 +121,4 @@ class WebConsumer:
 
     def reset_interlock(self, zone: str) -> None:
         self.zones.reset_interlock(zone)
-
-    def zone_states(self) -> list[dict[str, Any]]:
-        return zones_json(self.zones)
 

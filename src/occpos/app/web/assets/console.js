@@ -149,10 +149,20 @@ function drawPeople(ctx, v, people) {
   }
 }
 
+// the map's extent: the scene's, grown (never shrunk) to hold every person seen, 1 m around them
+function grownExtent(ext, people) {
+  for (const p of people) {
+    if (p.x === null || p.y === null) continue;
+    ext = [Math.min(ext[0], p.x - 1), Math.min(ext[1], p.y - 1), Math.max(ext[2], p.x + 1), Math.max(ext[3], p.y + 1)];
+  }
+  return ext;
+}
+
 function draw() {
   const sc = occpos.scene, canvas = $("map");
   if (!sc) return;
-  const v = makeView(canvas, sc.extent), dpr = window.devicePixelRatio || 1;
+  if (occpos.state) occpos.extent = grownExtent(occpos.extent || sc.extent, occpos.state.people);
+  const v = makeView(canvas, occpos.extent || sc.extent), dpr = window.devicePixelRatio || 1;
   canvas.width = Math.round(v.w * dpr); canvas.height = Math.round(v.h * dpr); canvas.style.height = v.h + "px";
   occpos.view = v;
   const ctx = canvas.getContext("2d");
