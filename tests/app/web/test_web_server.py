@@ -294,3 +294,38 @@ def test_health_of_fused_cameras_counts_only_fresh_messages():
     assert got["c2"]["fps"] is None and got["c2"]["last_frame_age"] == pytest.approx(11.0)
     assert got["c2"]["latency_p50"] == pytest.approx(0.05)   # its one message, in the first window
     assert got["c3"]["fps"] is None and got["c3"]["last_frame_age"] is None and got["c3"]["state"] == "lost"
+
+
+def test_zone_view_between_frames_and_refused_writes(console):
+    """The real zone consumer also keeps a ``view`` (its outputs' states, with the watchdog's faults between
+    frames and 'inactive'): the console shows it without a new frame, on /api/state, /metrics and the WebSocket
+    heartbeat. A refused reset (the interlock does not hold the zone) is 409; its own set_active check is 400."""
+    from types import SimpleNamespace
+
+    from websockets.sync.client import connect
+
+    url = console.server.url
+    z = console.zones_standin
+    push(console, 0, [row(0, 1, 1.0, 1.0)])
+    with connect(url.replace("http://", "ws://") + "ws", open_timeout=10) as ws:
+        assert [s["state"] for s in json.loads(ws.recv(timeout=10))["zones"]] == ["protective", "clear"]
+        z.view = SimpleNamespace(zones=(SimpleNamespace(name="press", state="fault", min_margin=float("nan")),
+                                        SimpleNamespace(name="robot", state="inactive", min_margin=3.0)))
+        t0 = time.monotonic()
+        beat = json.loads(ws.recv(timeout=10))     # no frame: the heartbeat (1 s)
+        assert 0.5 < time.monotonic() - t0 < 5.0
+    want = [{"name": "press", "state": "fault", "min_margin": None},
+            {"name": "robot", "state": "inactive", "min_margin": 3.0}]
+    assert beat["frame"] == 0 and beat["zones"] == want
+    assert json.loads(get(url + "api/state")[1])["zones"] == want
+    fams = {f.name: f for f in text_string_to_metric_families(get(url + "metrics")[1].decode())}
+    on = {(s.labels["zone"], s.labels["state"]) for s in fams["occpos_zone_state"].samples if s.value == 1}
+    assert on == {("press", "fault"), ("robot", "inactive")}
+    z.reset_interlock = lambda zone: False
+    assert post(url + "api/zones/press/reset", {}, token=TOKEN)[0] == 409
+
+    def refuse(names):
+        raise InputError("active zones: press: expected ...")
+    z.set_active = refuse
+    assert post(url + "api/zones/active", {"zones": ["press"]}, token=TOKEN) == \
+        (400, {"error": "active zones: press: expected ..."})

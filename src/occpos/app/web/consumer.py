@@ -16,7 +16,7 @@ from occpos.app.live import LiveFrame
 from occpos.app.web.hub import Hub
 from occpos.app.web.metrics import Metrics
 from occpos.app.web.scene import scene_json
-from occpos.app.web.state import Health, state_json
+from occpos.app.web.state import Health, state_json, zones_json
 from occpos.app.web.video import VideoFeed, VideoFrame
 from occpos.camera.model import Camera
 from occpos.config import WebConfig
@@ -56,13 +56,12 @@ class WebConsumer:
     # ---------------------------------------------------------------- job thread
     def update(self, frame: LiveFrame) -> None:
         latency = self.health.observe(frame)
-        cams = self.health.cameras_json()
         state = state_json(frame, self.zones, [], self.broker)
         with self._lock:
             seq = (self._snap.seq if self._snap is not None else 0) + 1
             self._snap = Snapshot(seq, state)
         self._feed(frame, seq)
-        self.metrics.observe(frame, latency, cams, state["zones"])
+        self.metrics.observe(frame, latency)
         self.hub.notify()
 
     def _feed(self, frame: LiveFrame, seq: int) -> None:
@@ -88,9 +87,15 @@ class WebConsumer:
             snap = self._snap
         if snap is None:
             return 0, None
-        st = dict(snap.state)
+        st = dict(snap.state)  # people of the newest frame; zones and health as they are now (a stalled
+        st["zones"] = zones_json(self.zones)  # source shows its growing age and the watchdog's faults)
         st["health"] = {"cameras": self.health.cameras_json(), "broker": self.broker}
         return snap.seq, st
+
+    def metrics_text(self) -> bytes:
+        """The metrics, the gauges of frames/s and zone states as of now."""
+        self.metrics.set_now(self.health.cameras_json(), zones_json(self.zones))
+        return self.metrics.text()
 
     def scene(self) -> dict[str, Any]:
         """The scene with the separation distance in use now (it follows the live response time)."""
@@ -119,6 +124,7 @@ class WebConsumer:
     def set_active(self, names: list[str]) -> None:
         self.zones.set_active(names)
 
-    def reset_interlock(self, zone: str) -> None:
-        self.zones.reset_interlock(zone)
+    def reset_interlock(self, zone: str) -> bool:
+        """False when the zone consumer refused (the interlock does not hold the zone)."""
+        return self.zones.reset_interlock(zone) is not False
 

@@ -51,9 +51,8 @@ class Metrics:
             child.inc(total - seen)
             self._counts[(kind, camera)] = total
 
-    def observe(self, frame: LiveFrame, latency_s: float | None, cameras: list[dict[str, Any]],
-                zones: list[dict[str, Any]]) -> None:
-        """One frame: its latency (s or None), the state's camera health and zone entries."""
+    def observe(self, frame: LiveFrame, latency_s: float | None) -> None:
+        """One frame: its latency (s or None), people and the cameras' cumulative drop / reconnect counts."""
         self.frames.inc()
         self.people.set(len(frame.rows))
         if latency_s is not None and latency_s >= 0:
@@ -61,6 +60,9 @@ class Metrics:
         for cam in frame.cameras:
             self._count_to(self.dropped, "dropped", cam.name, cam.dropped)
             self._count_to(self.reconnects, "reconnects", cam.name, cam.reconnects)
+
+    def set_now(self, cameras: list[dict[str, Any]], zones: list[dict[str, Any]]) -> None:
+        """The gauges that change without frames (set when scraped): frames/s per camera, zone states."""
         for c in cameras:
             self.fps.labels(camera=c["name"]).set(c["fps"] if c["fps"] is not None else float("nan"))
         for z in zones:

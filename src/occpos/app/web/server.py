@@ -30,10 +30,13 @@ from occpos.app.web.address import Address, listen
 from occpos.app.web.consumer import WebConsumer
 from occpos.app.web.metrics import CONTENT_TYPE
 from occpos.app.web.video import BOUNDARY, FIRST_BOUNDARY, mjpeg_part
-from occpos.errors import SourceError
+from occpos.errors import InputError, SourceError
 
 ASSETS = {"index.html": "text/html; charset=utf-8", "console.js": "text/javascript; charset=utf-8",
           "console.css": "text/css; charset=utf-8"}
+# without frames (a stalled source) the WebSocket still sends the state every second: the health's ages grow and
+# the zone consumer's watchdog faults show
+HEARTBEAT_S = 1.0
 MAX_BODY = 16_384  # bytes of a write request's JSON body (a list of zone names)
 START_TIMEOUT_S = 10.0
 # uvicorn's WebSocket protocol on the websockets package: the sans-I/O one where this uvicorn has it (>= 0.35;
@@ -82,7 +85,7 @@ class _Handlers:
         return Response(_dumps({"events": self.c.events()}), media_type="application/json", headers=HEADERS)
 
     async def metrics(self, request: Request) -> Response:
-        return Response(self.c.metrics.text(), headers={**HEADERS, "Content-Type": CONTENT_TYPE})
+        return Response(self.c.metrics_text(), headers={**HEADERS, "Content-Type": CONTENT_TYPE})
 
     async def ws(self, websocket: WebSocket) -> None:
         hub = self.c.hub
@@ -129,7 +132,10 @@ class _Handlers:
         if not isinstance(names, list) or not all(isinstance(n, str) and n in known for n in names):
             return JSONResponse({"error": f"expected {{\"zones\": [names]}} with names among {known}"}, 400,
                                 headers=HEADERS)
-        self.c.set_active(list(dict.fromkeys(names)))
+        try:
+            self.c.set_active(list(dict.fromkeys(names)))
+        except InputError as exc:  # the zone consumer's own check
+            return JSONResponse({"error": str(exc)}, 400, headers=HEADERS)
         return JSONResponse({"active": names}, headers=HEADERS)
 
     async def reset(self, request: Request) -> Response:
@@ -139,7 +145,9 @@ class _Handlers:
         zone = request.path_params["zone"]
         if zone not in self.c.zone_names():
             return JSONResponse({"error": f"unknown zone {zone!r}"}, 404, headers=HEADERS)
-        self.c.reset_interlock(zone)
+        if not self.c.reset_interlock(zone):
+            return JSONResponse({"error": f"zone {zone!r}: the restart interlock does not hold it"}, 409,
+                                headers=HEADERS)
         return JSONResponse({"reset": zone}, headers=HEADERS)
 
 
@@ -158,14 +166,18 @@ async def _json_body(request: Request) -> Any:
 
 async def _push_states(websocket: WebSocket, console: WebConsumer) -> None:
     """Send the newest state, then again after each frame, until the console closes or the client leaves."""
-    hub, last = console.hub, -1
+    hub, last, woken = console.hub, -1, True
     while not hub.closed.is_set():
         event = hub.event
         seq, st = console.state()
-        if st is not None and seq != last:
+        if st is not None and (seq != last or not woken):  # a new frame, or the heartbeat without one
             await websocket.send_text(_dumps(st))
             last = seq
-        await event.wait()
+        try:
+            await asyncio.wait_for(event.wait(), HEARTBEAT_S)
+            woken = True
+        except asyncio.TimeoutError:
+            woken = False
     await websocket.close(code=1001)  # going away: the job ended
 
 

@@ -37,9 +37,15 @@ def person_json(r: TrackOutput, camera: str | None) -> dict[str, Any]:
 
 
 def zones_json(zones: Any) -> list[dict[str, Any]]:
-    """The zone consumer's latest decisions (one per zone: name, state, min_margin m), [] without zones or before
-    the first decision."""
-    last = getattr(zones, "last", None) if zones is not None else None
+    """The zone consumer's states now (name, state, min_margin m): its ``view`` where it keeps one (the states
+    the PLC outputs show: 'inactive' outside the active set, and the watchdog's faults between frames), else its
+    ``last`` frame's decisions; [] without zones or before the first decision."""
+    if zones is None:
+        return []
+    view = getattr(zones, "view", None)
+    if view is not None:
+        return [{"name": z.name, "state": z.state, "min_margin": _num(z.min_margin, 4)} for z in view.zones]
+    last = getattr(zones, "last", None)
     if last is None:
         return []
     return [{"name": d.zone, "state": d.state, "min_margin": _num(d.min_margin, 4)} for d in last.decisions]
