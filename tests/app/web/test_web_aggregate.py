@@ -6,10 +6,9 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import time
 
 from prometheus_client.parser import text_string_to_metric_families
-from web_helpers import Job, env, get, write_scene
+from web_helpers import Job, env, get, wait_state, write_scene
 
 
 def test_aggregate_serves_the_fused_state(tmp_path, broker, thesis_camera):
@@ -24,15 +23,7 @@ def test_aggregate_serves_the_fused_state(tmp_path, broker, thesis_camera):
                "--cameras", "irl", "--web", "127.0.0.1:0", "-q"], command="aggregate")
     try:
         assert job.url is not None, "".join(job.lines)
-        st = None
-        t_end = time.monotonic() + 30
-        while time.monotonic() < t_end:
-            code, body, _ = get(job.url + "api/state")
-            if code == 200 and len(json.loads(body)["people"]) == 2:
-                st = json.loads(body)
-                break
-            time.sleep(0.1)
-        assert st is not None, "no fused state with 2 people"
+        st = wait_state(job.url)
         metrics = get(job.url + "metrics")[1].decode()
     finally:
         node.terminate()   # the node's own end is tested elsewhere (tests/app/test_fuse_job.py)

@@ -11,7 +11,18 @@ import cv2
 import numpy as np
 import pytest
 from prometheus_client.parser import text_string_to_metric_families
-from web_helpers import CHROMIUM, Browser, Job, first_jpeg, get, post, small_camera, write_scene, write_video
+from web_helpers import (
+    CHROMIUM,
+    Browser,
+    Job,
+    first_jpeg,
+    get,
+    post,
+    small_camera,
+    wait_state,
+    write_scene,
+    write_video,
+)
 
 N_FRAMES = 400  # 40 s at 10 frames/s: the job outlives the checks; the test stops it with Ctrl-C (SIGINT)
 
@@ -41,17 +52,7 @@ def _rows_of_frame(out, frame: int) -> list[dict]:
 
 
 def _state(url: str) -> dict:
-    """The first state with both walkers confirmed (the tracker confirms a track after a few frames)."""
-    t_end = time.monotonic() + 20
-    while time.monotonic() < t_end:
-        code, body, headers = get(url + "api/state")
-        if code == 200:
-            assert headers["content-type"].startswith("application/json")
-            st = json.loads(body)
-            if len(st["people"]) == 2:
-                return st
-        time.sleep(0.1)
-    raise AssertionError("no state with 2 people within 20 s")
+    return wait_state(url, people=2, timeout=20)
 
 
 def test_state_matches_the_positions_of_its_frame(job):

@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import csv
 import json
-import time
 
 import pytest
-from web_helpers import Job, get, small_camera, write_scene
+from web_helpers import Job, get, small_camera, wait_state, write_scene
 
 pytest.importorskip("occpos.app.zone_live", reason="the zone live consumer (issue 14) is not in this tree")
 
@@ -39,15 +38,7 @@ def test_console_shows_the_zone_states_of_the_frame(tmp_path):
                "--realtime", "--web", "127.0.0.1:0", "-q"])
     try:
         assert job.url is not None, "".join(job.lines)
-        st = None
-        t_end = time.monotonic() + 30
-        while time.monotonic() < t_end:
-            code, body, _ = get(job.url + "api/state")
-            if code == 200 and len(json.loads(body)["people"]) == 2:
-                st = json.loads(body)
-                break
-            time.sleep(0.1)
-        assert st is not None
+        st = wait_state(job.url)
         scene = json.loads(get(job.url + "api/scene")[1])
     finally:
         job.stop()

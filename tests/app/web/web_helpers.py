@@ -114,6 +114,20 @@ def get(url: str, timeout: float = 10.0) -> tuple[int, bytes, dict[str, str]]:
         return e.code, e.read(), {k.lower(): v for k, v in e.headers.items()}
 
 
+def wait_state(url: str, people: int = 2, timeout: float = 30.0) -> dict:
+    """The first ``/api/state`` with ``people`` people (the tracker confirms a track after a few frames)."""
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        code, body, headers = get(url + "api/state")
+        if code == 200:
+            assert headers["content-type"].startswith("application/json")
+            st = json.loads(body)
+            if len(st["people"]) == people:
+                return st
+        time.sleep(0.1)
+    raise AssertionError(f"no state with {people} people within {timeout} s")
+
+
 def post(url: str, body: Any, token: str | None = None) -> tuple[int, dict]:
     headers = {"Content-Type": "application/json"}
     if token is not None:
