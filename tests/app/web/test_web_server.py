@@ -329,3 +329,18 @@ def test_zone_view_between_frames_and_refused_writes(console):
     z.set_active = refuse
     assert post(url + "api/zones/active", {"zones": ["press"]}, token=TOKEN) == \
         (400, {"error": "active zones: press: expected ..."})
+
+
+def test_video_clients_give_their_place_back(thesis_camera):
+    c = open_console("127.0.0.1:0", WebConfig(max_clients=1), [thesis_camera])
+    try:
+        w, h = thesis_camera.image_size
+        c.update(LiveFrame(0, 0.0, None, [], camera_name="irl", image=np.zeros((h, w, 3), np.uint8)))
+        for _ in range(3):   # one client at a time, each leaving after its first frame
+            assert first_jpeg(c.server.url + "video/irl")[1][:2] == b"\xff\xd8"
+            t_end = time.monotonic() + 10
+            while c.hub.clients and time.monotonic() < t_end:
+                time.sleep(0.05)
+            assert c.hub.clients == 0
+    finally:
+        c.close()

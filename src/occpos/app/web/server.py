@@ -107,8 +107,8 @@ class _Handlers:
             return JSONResponse({"error": "no frames of this camera in this job"}, 404, headers=HEADERS)
         if not self.c.hub.admit():
             return JSONResponse({"error": "too many clients"}, 503, headers=HEADERS)
-        return StreamingResponse(_mjpeg(self.c, feed), headers=HEADERS,
-                                 media_type=f"multipart/x-mixed-replace; boundary={BOUNDARY}")
+        return _ClientStream(self.c.hub, _mjpeg(self.c, feed), headers=HEADERS,
+                             media_type=f"multipart/x-mixed-replace; boundary={BOUNDARY}")
 
     def _authorised(self, request: Request) -> Response | None:
         """None when the request carries the configured token, else the refusal."""
@@ -185,20 +185,32 @@ async def _mjpeg(console: WebConsumer, feed: Any) -> AsyncIterator[bytes]:
     """The multipart parts of one video client: a new part per new frame, at most web.video_fps per second."""
     hub, loop, last = console.hub, asyncio.get_running_loop(), -1
     period = 1.0 / console.cfg.video_fps
-    try:
-        yield FIRST_BOUNDARY
-        while not hub.closed.is_set():
-            event = hub.event
-            if feed.seq != last:
-                got = await asyncio.to_thread(feed.jpeg)
-                if got is not None:
-                    last, t_next = got[0], loop.time() + period
-                    yield mjpeg_part(got[1])
-                    await asyncio.sleep(max(0.0, t_next - loop.time()))
-                    continue
-            await event.wait()
-    finally:
-        hub.leave()
+    yield FIRST_BOUNDARY
+    while not hub.closed.is_set():
+        event = hub.event
+        if feed.seq != last:
+            got = await asyncio.to_thread(feed.jpeg)
+            if got is not None:
+                last, t_next = got[0], loop.time() + period
+                yield mjpeg_part(got[1])
+                await asyncio.sleep(max(0.0, t_next - loop.time()))
+                continue
+        await event.wait()
+
+
+class _ClientStream(StreamingResponse):
+    """A streaming response that gives its client's place back when it ends, however it ends (also when the
+    client left before the first part, when the body generator never started)."""
+
+    def __init__(self, hub: Any, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._hub = hub
+
+    async def __call__(self, scope: Any, receive: Any, send: Any) -> None:
+        try:
+            await super().__call__(scope, receive, send)
+        finally:
+            self._hub.leave()
 
 
 LOOPBACK_NAMES = ["127.0.0.1", "localhost"]
