@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from occpos.commands import number, usage, zone_options
+from occpos.commands import number, usage, web_address, zone_options
 
 # every file a fuse / aggregate job writes in its output folder (an earlier run's are kept without --overwrite)
 FUSE_OUTPUTS = ("positions.csv", "positions.jsonl", "fused.jsonl", "summary.json", "events.jsonl", "zone_states.csv")
@@ -149,6 +149,9 @@ def aggregate(
                                "coverage check."),
     opcua: str = zone_options.OPCUA,
     modbus: str = zone_options.MODBUS,
+    web: str = typer.Option(None, "--web", callback=web_address, help="Serve the live console (map, zones, "
+                            "health, /api/state, /ws, /metrics) on HOST:PORT while aggregating; HOST defaults to "
+                            "127.0.0.1, port 0 = any free port. docs/console.md."),
 ) -> None:
     """Live aggregator: subscribe to the nodes, synchronise (seed 000 Algorithm 1), fuse, track, write."""
     from occpos.app.aggregator import run_aggregator
@@ -166,6 +169,11 @@ def aggregate(
                             username=username, password=password, tls_ca=_path(tls_ca), tls_cert=_path(tls_cert),
                             tls_key=_path(tls_key), connect_timeout=connect_timeout)
     try:
+        if web is not None:  # last of the live consumers: it shows what those before it decided on the same window
+            from occpos.app.web.launch import open_console
+
+            zone_live = next((c for c in live if hasattr(c, "zone_file")), None)
+            live.append(open_console(web, cfg.web, list(cams.values()), zones=zone_live, broker=broker))
         s = run_aggregator(broker, topic, output, cfg, publish=publish, username=username, password=password,
                            tls_ca=_path(tls_ca), tls_cert=_path(tls_cert), tls_key=_path(tls_key), fps=fps,
                            duration=duration, expected=expected, cameras=cams, body=bm, progress=not quiet,

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from occpos.commands import number, zone_options
+from occpos.commands import number, web_address, zone_options
 
 TRACK_HELP = f"""Track people on the floor (metres) from a video/stream or a keypoints file; outputs flushed per
 frame.
@@ -75,6 +75,13 @@ def register(app: typer.Typer) -> None:
         zone_broker: str = typer.Option(None, "--zone-broker", help="With --zones: publish the zone states, "
                                         "events and a heartbeat to mqtt://HOST:PORT (default: the --publish "
                                         "broker, if any; topics zones.topic_prefix)."),
+        web: str = typer.Option(None, "--web", callback=web_address, help="Serve the live console (map, "
+                                "zones, health, video, /api/state, /ws, /metrics) on HOST:PORT while the job "
+                                "runs; HOST defaults to 127.0.0.1 (0.0.0.0 only when given), port 0 = any "
+                                "free port (the URL is printed). docs/console.md."),
+        realtime: bool = typer.Option(False, "--realtime", help="Pace the input by its frame times (s): a "
+                                      "keypoints file or video replays as live (never faster; late frames are "
+                                      "not dropped)."),
     ) -> None:
         """Track people on the floor (metres): the command's help is :data:`TRACK_HELP`."""
         from occpos.app.track_job import TrackJob, run_track
@@ -84,7 +91,8 @@ def register(app: typer.Typer) -> None:
                                max_frames=max_frames, rescale=rescale, publish=publish, landmarks=landmarks,
                                fps=fps, progress=not quiet, argv=sys.argv[1:], overwrite=overwrite,
                                zones=_zones_given(zones, opcua, modbus, zone_broker), opcua=opcua, modbus=modbus,
-                               zone_broker=zone_broker))
+                               zone_broker=zone_broker,
+                               web=web, realtime=realtime))
         n = len(s["tracks"])
         typer.echo(f"{s['frames']['processed']} frames, {n} tracks, {s['rows']} rows, {s['fps']} frames/s -> "
                    f"{outdir}/positions.csv", err=True)
