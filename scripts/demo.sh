@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The main job on the embedded default: set up (scripts/setup.sh), then track everyone in the PETS 2009 S2.L1
+# The main job on the embedded default: set up (scripts/setup.sh --demo: only what the demo uses), then track everyone in the PETS 2009 S2.L1
 # video (View_001) with the shipped camera file calib/pets2009_view001.yaml, writing runs/demo/:
 # positions.csv, positions.jsonl, summary.json, annotated.avi, map.png.
 #
@@ -12,7 +12,7 @@
 # Extra arguments go to `occpos track` (e.g. --max-frames 100).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh
+bash scripts/setup.sh --demo
 VENV="${OCCPOS_VENV:-.venv}"
 OCC="$VENV/bin/occpos"
 OUT="${OCCPOS_DEMO_OUT:-runs/demo}"

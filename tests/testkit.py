@@ -14,14 +14,28 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("OCCPOS_SHARED_DATA", REPO.parent / "shared" / "data"))
+# the PETS 2009 S2.L1 View_001 video as Debian's opencv-doc installs it (scripts/demo.sh installs that package)
+DEBIAN_PETS_VIDEO = Path("/usr/share/doc/opencv-doc/examples/data/vtest.avi")
+# files of ../shared/data that are also installed elsewhere on the machine: looked up there when shared is absent
+ELSEWHERE: dict[tuple[str, ...], Path] = {("pets2009-s2l1", "video", "vtest.avi"): DEBIAN_PETS_VIDEO}
 
 
 def shared_path(*parts: str) -> Path:
-    """Path inside ../shared/data; skips the test with a message when it is absent."""
+    """Path inside ../shared/data (or where the demo installs the same file, :data:`ELSEWHERE`); skips the test with
+    a message when it is absent."""
     p = SHARED_DATA.joinpath(*parts)
-    if not p.exists():
-        pytest.skip(f"shared data not available: {p} (CI provides ../shared/data; set OCCPOS_SHARED_DATA)")
-    return p
+    if p.exists():
+        return p
+    alt = ELSEWHERE.get(tuple(parts))
+    if alt is not None and alt.exists():
+        return alt
+    where = f" or {alt}" if alt is not None else ""
+    pytest.skip(f"shared data not available: {p}{where} (CI provides ../shared/data; set OCCPOS_SHARED_DATA)")
+
+
+def pets_video() -> Path:
+    """The PETS 2009 S2.L1 View_001 video (../shared/data, else Debian's opencv-doc); skips the test without it."""
+    return shared_path("pets2009-s2l1", "video", "vtest.avi")
 
 
 def look_at_camera(center, target, K=None, dist=None, size=(1920, 1080), name="synth"):

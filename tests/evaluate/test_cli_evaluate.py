@@ -43,7 +43,7 @@ def test_landmark_mode_automatic(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "still period: track 3 frames 0-39" in out and "-> landmark A" in out
     assert out.strip().splitlines()[-1].startswith("summary: visits=1 missing=0 mean_error=0.050m")
-    assert (tmp_path / "p_eval" / "landmarks.json").exists()
+    assert (tmp_path / "eval_p" / "landmarks.json").exists()  # the default report folder (issue 15)
 
 
 def test_trajectory_mode(tmp_path, capsys):

@@ -269,6 +269,98 @@ def open_inputs(r: Resolved, stack: contextlib.ExitStack) -> Inputs:
     return inputs
 
 
+@dataclass(frozen=True)
+class FrameRate:
+    """The frame rate a track job's times (and speeds) are based on, and where it came from.
+
+    Attributes:
+        fps: frames/s, or None when the input has no rate (times are then frame indices, as 1 frame/s).
+        origin: '--fps', 'video header', 'stream', 'keypoints times' or 'none'.
+        text: the one line ``occpos track`` prints on stderr.
+    """
+
+    fps: float | None
+    origin: str
+    text: str
+
+
+_RATE_LINES = 200  # keypoints JSONL lines read for the rate of their times (a fraction of a second)
+
+
+def _header_fps(source: str | None) -> float | None:
+    """The frame rate a video file's header states (None: not a file, or none stated)."""
+    if source is None or not Path(source).is_file():
+        return None
+    import cv2
+
+    cap = cv2.VideoCapture(str(source))
+    try:
+        fps = float(cap.get(cv2.CAP_PROP_FPS)) if cap.isOpened() else 0.0
+    finally:
+        cap.release()
+    return fps if np.isfinite(fps) and 0 < fps < 1000 else None
+
+
+def _keypoints_times_fps(path: Path) -> float | None:
+    """frames/s of an occpos keypoints JSONL's own times (first frames: (last - first frame) / (last - first time)),
+    None for other formats or without two distinct times."""
+    import json
+
+    from occpos.pose.formats import detect_format
+
+    if detect_format(path) != "occpos-jsonl":
+        return None
+    pairs = []
+    with open(path, "rb") as fh:
+        for raw in fh:
+            with contextlib.suppress(ValueError, TypeError, AttributeError):
+                obj = json.loads(raw)
+                pairs.append((float(obj["frame"]), float(obj["time"])))
+            if len(pairs) >= _RATE_LINES:
+                break
+    if len(pairs) < 2 or not pairs[-1][1] > pairs[0][1]:
+        return None
+    return (pairs[-1][0] - pairs[0][0]) / (pairs[-1][1] - pairs[0][1])
+
+
+def _fmt(fps: float) -> str:
+    return f"{fps:.3g}"
+
+
+def frame_rate(job: TrackJob, inputs: Inputs) -> FrameRate:
+    """Which frame rate the job's times use and where it came from (:class:`FrameRate`): an occpos keypoints file's
+    own times, else ``--fps``, else the video header / stream (the source's rate), else none."""
+    if job.keypoints is not None:
+        fps = _keypoints_times_fps(Path(job.keypoints))
+        if fps is not None:
+            ignored = f" (--fps {_fmt(job.fps)} is not used for times)" if job.fps else ""
+            return FrameRate(fps, "keypoints times", f"{_fmt(fps)} frames/s from the times in {job.keypoints}"
+                             + ignored)
+        if job.fps:
+            return FrameRate(job.fps, "--fps", f"{_fmt(job.fps)} frames/s from --fps (times = frame / fps)")
+        return FrameRate(None, "none", f"no frame rate: {job.keypoints} has no times and --fps was not given; "
+                         "times are frame indices (give --fps)")
+    if job.fps:
+        header = _header_fps(job.source)
+        said = f" (the video header says {_fmt(header)})" if header and abs(header - job.fps) > 1e-6 else ""
+        return FrameRate(job.fps, "--fps", f"{_fmt(job.fps)} frames/s from --fps{said}")
+    src = inputs.source
+    if src is not None and src.fps:
+        kind = "video header" if _header_fps(job.source) else "stream"
+        return FrameRate(float(src.fps), kind, f"{_fmt(src.fps)} frames/s from the {kind} of {src.name} "
+                         "(pass --fps if the recording's real rate differs)")
+    return FrameRate(None, "none", f"no frame rate: {job.source} states none and --fps was not given; "
+                     "times are frame indices (give --fps)")
+
+
+def print_frame_rate(job: TrackJob, inputs: Inputs) -> FrameRate:
+    """Print the job's frame rate and its origin on stderr, once (also with --quiet: times and speeds depend
+    on it)."""
+    rate = frame_rate(job, inputs)
+    print(f"occpos: frame rate {rate.text}", file=sys.stderr, flush=True)
+    return rate
+
+
 def print_expected_sigma(r: Resolved, camera: Camera) -> None:
     """The expected-sigma table and its warning (:mod:`occpos.estimate.expected_sigma`) on stderr, once, for the
     height-dependent methods (wmean, lsq); a coarser grid than ``camera show`` (<= 100 cells) keeps the start
@@ -469,6 +561,7 @@ def run_track(job: TrackJob) -> dict:
     outdir = Path(job.outdir)
     with contextlib.ExitStack() as stack:
         inputs = open_inputs(r, stack)
+        print_frame_rate(job, inputs)
         print_expected_sigma(r, inputs.camera)
         frames_name = (f"frames of {job.source}" if job.keypoints is None
                        else f"keypoints frames in {job.keypoints}")

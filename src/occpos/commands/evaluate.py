@@ -58,7 +58,8 @@ def evaluate(
                                help="Matching distance threshold (m)."),
     frames: str = typer.Option(None, "--frames", help="Evaluate frames A:B only (frame indices, inclusive)."),
     outdir: Path = typer.Option(None, "-o", "--output", help="Report folder (JSON, Markdown, PNG); default: "
-                                "<POSITIONS stem>_eval next to POSITIONS."),
+                                "eval/ in POSITIONS' folder (eval_<stem>/ for a file not named positions.csv), "
+                                "so a run's report stays in its output folder."),
     exclude_predicted: bool = typer.Option(False, "--exclude-predicted", help="Ignore rows with predicted=true "
                                            "(coasting tracks); default: they count like any output."),
     still_radius: float = typer.Option(0.25, "--still-radius", callback=number(0, lo_open=True),
@@ -75,7 +76,7 @@ def evaluate(
 
     _check_modes(landmarks, truth, visits)
     rng = _frame_range(frames)
-    outdir = outdir if outdir is not None else positions.with_name(positions.stem + "_eval")
+    outdir = outdir if outdir is not None else default_report_dir(positions)
     check_output_path(outdir, folder=True, what="report folder")
     pos = read_positions_csv(positions)
     meta = {"positions": str(positions)}
@@ -84,6 +85,12 @@ def evaluate(
                             (still_radius, still_min, assign_max))
         return
     _evaluate_trajectory(pos, truth, gate, rng, outdir, meta, not exclude_predicted)
+
+
+def default_report_dir(positions: Path) -> Path:
+    """The report folder without ``-o``: ``eval/`` beside POSITIONS (``eval_<stem>/`` when the file is not named
+    positions.csv, so positions_smoothed.csv's report does not replace positions.csv's)."""
+    return positions.with_name("eval" if positions.stem == "positions" else f"eval_{positions.stem}")
 
 
 def _check_modes(landmarks: Path | None, truth: Path | None, visits: Path | None) -> None:
