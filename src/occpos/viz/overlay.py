@@ -1,9 +1,11 @@
 """Annotated video frames: skeletons, per-keypoint floor points, the estimate and its track id (OpenCV only).
 
-Per person: the COCO-17 skeleton in the track's colour (grey while tentative/unmatched), each keypoint's
-bias-corrected floor point projected back into the image (small crosses, joined to the keypoint by a thin line),
-the fused floor estimate (filled dot) with its 2-sigma covariance ellipse drawn on the floor, and the track id.
-Coasting tracks (no detection this frame) are drawn as a hollow circle with their id and '?'.
+Per person: the COCO-17 skeleton in the track's colour (grey while tentative/unmatched: no palette colour is near
+that grey), each keypoint's bias-corrected floor point projected back into the image (small crosses, joined to the
+keypoint by a thin line, both blended at 35 % so the person stays visible), the fused floor estimate (filled dot)
+with its 2-sigma covariance ellipse drawn on the floor (never closer than 4 px outside the dot, so a small one
+stays visible), and a label ``id  x, y m  speed m/s`` placed where it overlaps no other label. Coasting tracks (no
+detection this frame) are drawn as a hollow circle with ``id?``. A legend line at the bottom says what is what.
 
 :class:`VideoAnnotator` writes MJPG .avi frame by frame: an interrupted run leaves a file that players read up
 to the last complete frame (an .mp4 without its final index is unreadable).
@@ -18,14 +20,22 @@ import cv2
 import numpy as np
 
 from occpos.pose.schema import SKELETON
+from occpos.viz.labels import Label, draw_labels, put_outlined, text_size
 
-GREY = (160, 160, 160)
-# 10 well-separated BGR colours (Tableau 10 palette), cycled by track id
-PALETTE = ((180, 119, 31), (14, 127, 255), (44, 160, 44), (40, 39, 214), (189, 103, 148),
-           (75, 86, 140), (194, 119, 227), (127, 127, 127), (34, 189, 188), (207, 190, 23))
+GREY = (160, 160, 160)  # tentative and unmatched detections
+# 12 BGR colours cycled by track id (ids less than 12 apart never share one): Tableau blue, then each colour the
+# farthest (CIELAB) from those before it among saturated ones of lightness 40-80; every pair is >= 41 CIE76
+# units apart, each >= 40 from GREY (no greys, none that reads as an unconfirmed detection: tests/viz)
+PALETTE = ((180, 119, 31), (0, 230, 0), (0, 0, 255), (254, 0, 255), (78, 167, 190), (148, 94, 230),
+           (152, 190, 0), (255, 94, 54), (40, 85, 190), (0, 150, 74), (190, 78, 167), (255, 0, 127))
 _MIN_CONF = 0.3  # keypoints drawn only above this confidence (as EstimateConfig.min_keypoint_conf's default)
 _ELLIPSE_SIGMA = 2.0  # covariance ellipses drawn at 2 standard deviations
 _ELLIPSE_POINTS = 24
+_DOT_R = 5          # px: radius of the floor-position dot
+_RING_MIN_PX = _DOT_R + 4  # px: the 2-sigma ring is drawn at least this far from the dot's centre
+_LINE_ALPHA = 0.35  # opacity of the keypoint-to-floor lines and crosses (the person stays visible under them)
+LEGEND = ("id  x, y m  speed | dot: floor position, ring: 2 sigma, faint +: keypoints on the floor | "
+          "grey: unconfirmed | ?: coasting")
 
 
 def track_colour(track_id: int) -> tuple[int, int, int]:
@@ -61,60 +71,120 @@ def draw_skeleton(img: np.ndarray, keypoints: np.ndarray, colour: tuple[int, int
         cv2.circle(img, _pt(keypoints[k]), 3, colour, -1, cv2.LINE_AA)
 
 
-def draw_floor_polyline(img: np.ndarray, camera: Any, xy: np.ndarray, colour: tuple[int, int, int],
-                        closed: bool = True, thickness: int = 1) -> None:
-    """Project (N, 2) floor points (z = 0) and draw them as a polyline."""
-    uv = camera.project(np.c_[xy, np.zeros(len(xy))])
-    good = np.all(np.isfinite(uv), axis=1)
-    if good.sum() >= 2:
-        cv2.polylines(img, [np.round(uv[good]).astype(np.int32)], closed, colour, thickness, cv2.LINE_AA)
+def ring_points(camera: Any, xy: np.ndarray, cov: np.ndarray, centre: np.ndarray,
+                min_px: float = _RING_MIN_PX) -> np.ndarray:
+    """(n, 2) image px of the 2-sigma floor ellipse around the (2,) px ``centre``, every point pushed out to at
+    least ``min_px`` from it (a small ellipse stays visible around the dot); rows NaN where it does not project."""
+    uv = camera.project(np.c_[ellipse_points(xy, cov), np.zeros(_ELLIPSE_POINTS)])
+    d = uv - centre
+    r = np.linalg.norm(d, axis=1)
+    a = np.linspace(0, 2 * np.pi, _ELLIPSE_POINTS, endpoint=False)
+    unit = np.where((r > 1e-9)[:, None], d / np.maximum(r, 1e-9)[:, None], np.c_[np.cos(a), np.sin(a)])
+    return centre + unit * np.maximum(r, min_px)[:, None]
+
+
+def _draw_ring(img: np.ndarray, pts: np.ndarray, colour: tuple[int, int, int]) -> None:
+    good = np.all(np.isfinite(pts), axis=1) & np.all(np.abs(pts) < 1e5, axis=1)
+    if good.sum() >= 3:
+        cv2.polylines(img, [np.round(pts[good]).astype(np.int32)], True, colour, 2, cv2.LINE_AA)
+
+
+def _floor_lines(layer: np.ndarray, camera: Any, est: Any, colour: tuple[int, int, int]) -> None:
+    """Each keypoint joined to its floor point (a cross), drawn on ``layer`` (blended faintly afterwards)."""
+    fp = est.floor_points
+    if fp is None:
+        return
+    fp = np.asarray(fp, float)
+    good = np.all(np.isfinite(fp), axis=1)
+    if not good.any():
+        return
+    uv = camera.project(np.c_[fp[good], np.zeros(good.sum())])
+    for k, p in zip(np.flatnonzero(good), uv, strict=True):
+        if _finite(p):
+            cv2.line(layer, _pt(est.keypoints[k]), _pt(p), colour, 1, cv2.LINE_AA)
+            cv2.drawMarker(layer, _pt(p), colour, cv2.MARKER_CROSS, 7, 1)
+
+
+def track_text(track_id: int, row: Any, coasting: bool = False) -> str:
+    """The label beside a track: ``'3  4.2, 5.0 m  1.1 m/s'`` (id, floor x, y in m, speed in m/s; '?' after the id
+    while coasting); the id alone without a row."""
+    tid = f"{track_id}?" if coasting else str(track_id)
+    if row is None:
+        return tid
+    return f"{tid}  {row.x:.1f}, {row.y:.1f} m  {row.speed:.1f} m/s"
+
+
+def _draw_person(img: np.ndarray, layer: np.ndarray, camera: Any, est: Any, tid: int, row: Any) -> Label | None:
+    """Skeleton, faint floor lines (on ``layer``), dot and 2-sigma ring of one estimate; its label (None while
+    unconfirmed)."""
+    colour = track_colour(tid)
+    draw_skeleton(img, est.keypoints, colour)
+    _floor_lines(layer, camera, est, colour)
+    c = camera.project(np.r_[est.xy, est.z])[0]
+    if _finite(c):
+        _draw_ring(img, ring_points(camera, est.xy, est.cov, c), colour)
+        cv2.circle(img, _pt(c), _DOT_R, colour, -1, cv2.LINE_AA)
+        cv2.circle(img, _pt(c), _DOT_R, (0, 0, 0), 1, cv2.LINE_AA)
+    if tid <= 0:
+        return None
+    top = est.keypoints[est.keypoints[:, 2] >= _MIN_CONF]
+    anchor = np.array([top[:, 0].mean(), top[:, 1].min()]) if len(top) else c
+    return Label(track_text(tid, row), (float(anchor[0]), float(anchor[1])), colour) if _finite(anchor) else None
+
+
+def _draw_coasting(img: np.ndarray, camera: Any, r: Any) -> Label | None:
+    """A coasting track: hollow circle, 2-sigma ring; its label."""
+    c = camera.project(np.array([r.x, r.y, r.z]))[0]
+    if not _finite(c):
+        return None
+    colour = track_colour(r.track_id)
+    _draw_ring(img, ring_points(camera, np.array([r.x, r.y]), r.cov, c, _RING_MIN_PX + 1), colour)
+    cv2.circle(img, _pt(c), _DOT_R + 1, colour, 2, cv2.LINE_AA)
+    return Label(track_text(r.track_id, r, coasting=True), (float(c[0]), float(c[1])), colour)
+
+
+def _outlined(img: np.ndarray, text: str, org: tuple[int, int], scale: float) -> None:
+    put_outlined(img, text, org, scale, (255, 255, 255), (0, 0, 0))
+
+
+def legend_lines(text: str, width: int, scale: float = 0.45) -> list[str]:
+    """``text``'s ' | '-separated parts, wrapped into lines that fit ``width`` px at ``scale``."""
+    lines: list[str] = []
+    for part in text.split(" | "):
+        joined = f"{lines[-1]} | {part}" if lines else part
+        if lines and text_size(joined, scale)[0] <= width:
+            lines[-1] = joined
+        else:
+            lines.append(part)
+    return lines
+
+
+def draw_legend(img: np.ndarray, text: str = LEGEND, scale: float = 0.45) -> None:
+    """The legend at the bottom of the frame, wrapped to the frame's width (one line on a wide frame)."""
+    h, w = img.shape[:2]
+    lines = legend_lines(text, w - 16, scale)
+    step = text_size("Ag", scale)[1] + 4
+    for i, line in enumerate(lines):
+        _outlined(img, line, (8, h - 8 - step * (len(lines) - 1 - i)), scale)
 
 
 def annotate(image: np.ndarray, camera: Any, result: Any, label: str = "") -> np.ndarray:
     """Annotated copy of a frame. ``result`` is a :class:`occpos.track.stage.FrameResult`."""
     img = image.copy()
-    drawn = set()
-    for est, j, tid in zip(result.estimates, result.people_index, result.track_ids, strict=True):
-        colour = track_colour(tid)
-        drawn.add(j)
-        draw_skeleton(img, est.keypoints, colour)
-        fp = est.floor_points
-        if fp is not None:
-            fp = np.asarray(fp, float)
-            good = np.all(np.isfinite(fp), axis=1)
-            if good.any():
-                uv = camera.project(np.c_[fp[good], np.zeros(good.sum())])
-                for k, p in zip(np.flatnonzero(good), uv, strict=True):
-                    if _finite(p):
-                        cv2.line(img, _pt(est.keypoints[k]), _pt(p), colour, 1, cv2.LINE_AA)
-                        cv2.drawMarker(img, _pt(p), colour, cv2.MARKER_CROSS, 7, 1)
-        c = camera.project(np.r_[est.xy, est.z])[0]
-        if _finite(c):
-            draw_floor_polyline(img, camera, ellipse_points(est.xy, est.cov), colour)
-            cv2.circle(img, _pt(c), 5, colour, -1, cv2.LINE_AA)
-            cv2.circle(img, _pt(c), 5, (0, 0, 0), 1, cv2.LINE_AA)
-        if tid > 0:
-            top = est.keypoints[est.keypoints[:, 2] >= _MIN_CONF]
-            anchor = np.array([top[:, 0].mean(), top[:, 1].min() - 8]) if len(top) else c
-            if _finite(anchor):
-                cv2.putText(img, str(tid), _pt(anchor), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 3, cv2.LINE_AA)
-                cv2.putText(img, str(tid), _pt(anchor), cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, 1, cv2.LINE_AA)
+    layer = img.copy()
+    rows = {r.track_id: r for r in result.rows}
+    labels = [_draw_person(img, layer, camera, est, tid, rows.get(tid))
+              for est, tid in zip(result.estimates, result.track_ids, strict=True)]
+    cv2.addWeighted(layer, _LINE_ALPHA, img, 1 - _LINE_ALPHA, 0, dst=img)  # the floor lines, faint
+    estimated = set(result.people_index)
     for j, person in enumerate(result.people):  # detections that gave no estimate
-        if j not in drawn:
+        if j not in estimated:
             draw_skeleton(img, person.keypoints, GREY)
-    for r in result.rows:
-        if not r.predicted:
-            continue
-        c = camera.project(np.array([r.x, r.y, r.z]))[0]
-        if _finite(c):
-            colour = track_colour(r.track_id)
-            draw_floor_polyline(img, camera, ellipse_points([r.x, r.y], r.cov), colour)
-            cv2.circle(img, _pt(c), 6, colour, 2, cv2.LINE_AA)
-            cv2.putText(img, f"{r.track_id}?", _pt(c + [8, -8]), cv2.FONT_HERSHEY_SIMPLEX, 0.5, colour, 1,
-                        cv2.LINE_AA)
+    labels += [_draw_coasting(img, camera, r) for r in result.rows if r.predicted]
+    draw_labels(img, [lb for lb in labels if lb is not None], scale=0.5, halo=(0, 0, 0))
     text = label or f"frame {result.frame}  t={result.time:.2f}s  tracks {len(result.rows)}"
-    cv2.putText(img, text, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(img, text, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1, cv2.LINE_AA)
+    _outlined(img, text, (8, 22), 0.6)
+    draw_legend(img)
     return img
 
 
@@ -124,15 +194,19 @@ class VideoAnnotator:
     def __init__(self, path: str | Path, fps: float, size: tuple[int, int]) -> None:
         self.path = Path(path)
         self.size = (int(size[0]), int(size[1]))
-        fourcc = cv2.VideoWriter_fourcc(*"MJPG")
-        self._vw = cv2.VideoWriter(str(self.path), fourcc, float(fps) if fps and fps > 0 else 10.0, self.size)
-        if not self._vw.isOpened():
+        fourcc = cv2.VideoWriter.fourcc(*"MJPG")
+        rate = float(fps) if fps and fps > 0 else 10.0
+        vw = cv2.VideoWriter(str(self.path), fourcc, rate, self.size)
+        if not vw.isOpened():
             from occpos.errors import InputError
 
             raise InputError(f"{self.path}: cannot open a video writer (MJPG .avi)")
+        self._vw: cv2.VideoWriter | None = vw
         self.frames = 0
 
     def write(self, img: np.ndarray) -> None:
+        if self._vw is None:
+            raise ValueError(f"{self.path}: the video writer is closed")
         if (img.shape[1], img.shape[0]) != self.size:
             img = cv2.resize(img, self.size)
         self._vw.write(img)
