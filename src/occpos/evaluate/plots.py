@@ -10,8 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-PALETTE = [(180, 119, 31), (14, 127, 255), (44, 160, 44), (40, 39, 214), (189, 103, 148), (75, 86, 140),
-           (194, 119, 227), (127, 127, 127), (34, 189, 188), (207, 190, 23)]  # BGR, the "tab10" colours
+# BGR track colours, the map's (occpos.viz.overlay.PALETTE, not importable here): no grey, which is the truth's
+PALETTE = [(180, 119, 31), (0, 230, 0), (0, 0, 255), (254, 0, 255), (78, 167, 190), (148, 94, 230),
+           (152, 190, 0), (255, 94, 54), (40, 85, 190), (0, 150, 74), (190, 78, 167), (255, 0, 127)]
 _FONT = 0  # cv2.FONT_HERSHEY_SIMPLEX
 
 
@@ -109,8 +110,55 @@ def _limits(*arrays: np.ndarray, pad: float = 0.5) -> tuple[float, float]:
     return float(vals.min() - pad), float(vals.max() + pad)
 
 
+_LABEL_RINGS = (6, 14, 24, 38, 56, 80)  # px from the anchor at which a label is tried, nearest first
+_LABEL_DIRS = np.radians([-30, 30, 0, 180, -90, 90, -150, 150])
+
+
+def free_spot(anchor: tuple[float, float], size: tuple[int, int], taken: np.ndarray,
+              bounds: tuple[int, int, int, int]) -> np.ndarray | None:
+    """(4,) px box (x0, y0, x1, y1) of a (w, h) label near ``anchor`` clear of the ``taken`` (M, 4) boxes (2 px
+    apart) and inside ``bounds``, trying rings of :data:`_LABEL_RINGS` px in 8 directions; None if there is none."""
+    w, h = size
+    r = np.repeat(_LABEL_RINGS, len(_LABEL_DIRS)).astype(float)
+    c, s = np.cos(np.tile(_LABEL_DIRS, len(_LABEL_RINGS))), np.sin(np.tile(_LABEL_DIRS, len(_LABEL_RINGS)))
+    x0 = anchor[0] + c * r + (c - 1) * w / 2   # the box's side nearest the anchor at distance r
+    y0 = anchor[1] + s * r + (s - 1) * h / 2
+    boxes = np.c_[x0, y0, x0 + w, y0 + h]
+    ok = (x0 >= bounds[0]) & (y0 >= bounds[1]) & (x0 + w <= bounds[2]) & (y0 + h <= bounds[3])
+    if len(taken):
+        t = taken[None, :, :]
+        b = boxes[:, None, :]
+        hit = (b[..., 0] < t[..., 2] + 2) & (t[..., 0] < b[..., 2] + 2) & (b[..., 1] < t[..., 3] + 2) \
+            & (t[..., 1] < b[..., 3] + 2)
+        ok &= ~hit.any(axis=1)
+    return boxes[int(np.argmax(ok))] if ok.any() else None
+
+
+def landmark_labels(res: dict, p: Panel, scale: float = 0.45) -> list[tuple[str, tuple, np.ndarray, np.ndarray]]:
+    """The landmark plot's labels, (text, colour, (4,) px box, (2,) px anchor) each, placed clear of one another
+    and of the landmark markers: every landmark's id (black), then every visit's error (red; a landmark visited
+    several times gets one per visit). A label with no free spot within 80 px is left out."""
+    import cv2
+
+    marks = [(k, p.px(v[0], v[1])) for k, v in res["landmarks"].items()]
+    taken = np.array([[u - 8, w - 8, u + 8, w + 8] for _, (u, w) in marks], float).reshape(-1, 4)
+    todo = [(str(k), (0, 0, 0), uv) for k, uv in marks]
+    todo += [(f"{r['error']:.3f} m", (40, 40, 200), p.px(r["truth_x"], r["truth_y"])) for r in res["rows"]
+             if r["n"] > 0]
+    h, w = p.img.shape[:2]
+    out = []
+    for text, colour, uv in todo:
+        (tw, th), base = cv2.getTextSize(text, _FONT, scale, 1)
+        box = free_spot((float(uv[0]), float(uv[1])), (tw, th + base), taken, (0, 0, w, h))
+        if box is not None:
+            taken = np.vstack([taken, box])
+            out.append((text, colour, box, np.array([uv[0], uv[1]], float)))
+    return out
+
+
 def plot_landmarks(res: dict, path: str | Path, vector_scale: float = 5.0) -> Path:
-    """Top-down map: landmarks (black crosses), mean estimates (red dots), error vectors x ``vector_scale``."""
+    """Top-down map: landmarks (black crosses), mean estimates (red dots), error vectors x ``vector_scale``;
+    landmark ids and per-visit errors placed so that no two labels overlap (:func:`landmark_labels`)."""
     img = np.full((820, 900, 3), 255, np.uint8)
     lms = res["landmarks"]
     lx = np.array([v[0] for v in lms.values()])
@@ -122,17 +170,22 @@ def plot_landmarks(res: dict, path: str | Path, vector_scale: float = 5.0) -> Pa
               f"landmarks (black), mean estimates (red), error vectors x{vector_scale:g} (blue)", equal=True)
     import cv2
 
-    for (k, v) in lms.items():
+    for v in lms.values():
         u, w = p.px(v[0], v[1])
         cv2.drawMarker(img, (int(u), int(w)), (0, 0, 0), cv2.MARKER_CROSS, 14, 2)
-        p.text(v[0], v[1], str(k))
     for r in rows:
         a = p.px(r["truth_x"], r["truth_y"])
         b = p.px(r["truth_x"] + vector_scale * r["error_x"], r["truth_y"] + vector_scale * r["error_y"])
         cv2.arrowedLine(img, (int(a[0]), int(a[1])), (int(b[0]), int(b[1])), (200, 80, 0), 2, cv2.LINE_AA,
                         tipLength=0.2)
-        p.text(r["truth_x"], r["truth_y"], f"{r['error']:.3f} m", (40, 40, 200), dx=6, dy=14)
     p.points(ex, ey, (30, 30, 220), 4)
+    for text, colour, box, anchor in landmark_labels(res, p):
+        near = np.clip(anchor, box[:2], box[2:])
+        if np.hypot(*(near - anchor)) > _LABEL_RINGS[1]:  # a leader line to a label placed farther out
+            cv2.line(img, tuple(int(c) for c in anchor), tuple(int(c) for c in near), (170, 170, 170), 1,
+                     cv2.LINE_AA)
+        base = int(box[1]) + cv2.getTextSize(text, _FONT, 0.45, 1)[0][1]
+        cv2.putText(img, text, (int(box[0]), base), _FONT, 0.45, colour, 1, cv2.LINE_AA)
     return _save(img, path)
 
 
