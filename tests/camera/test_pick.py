@@ -156,3 +156,39 @@ def test_cli_pick_end_to_end(tmp_path, monkeypatch):
                "--no-browser", "--timeout", "30"])
     t.join(timeout=10)
     assert rc == 0 and box.get("code") == 200 and read_points(out).ids == ["22"]
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (Debian package 'chromium'; scripts/setup.sh)")
+def test_page_floor_map_marks_the_landmark_to_click(tmp_path):
+    """The page's JavaScript draws a floor map of the landmarks (SVG): each at its metres on one scale (x right,
+    y up), the one to click now marked 'cur' (issue 15). Chromium's DOM after the page ran is checked."""
+    import re
+
+    from occpos.camera.landmarks import read_landmarks
+
+    frame = _frame(tmp_path, ".png", size=(320, 240))
+    server = PickServer(frame, IRL, tmp_path / "p.csv")
+    server.start()
+    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-sync",
+           "--disable-background-networking", "--disable-component-update", f"--user-data-dir={tmp_path / 'prof'}",
+           "--virtual-time-budget=10000", "--dump-dom", server.url]
+    try:
+        dom = subprocess.run(cmd, capture_output=True, text=True, timeout=90, start_new_session=True).stdout
+    finally:
+        server.close()
+    circles = [dict(re.findall(r'([\w-]+)="([^"]*)"', c)) for c in re.findall(r"<circle [^>]*>", dom)]
+    by_id = {c["data-id"]: c for c in circles}
+    lm = read_landmarks(IRL)
+    ids = [str(i) for i in lm.ids]
+    assert len(circles) == len(ids) and set(by_id) == set(ids), dom[-2000:]
+    assert [i for i in ids if by_id[i]["class"] == "cur"] == [ids[0]]
+    assert all(by_id[i]["class"] == "todo" for i in ids[1:])
+    uv = np.array([[float(by_id[i]["cx"]), float(by_id[i]["cy"])] for i in ids])
+    xy = lm.values[:, :2]
+    # one scale on both axes, x right and y up: uv = a + k (x, -y)
+    A = np.c_[np.ones(len(xy)), xy[:, 0]]
+    kx = np.linalg.lstsq(A, uv[:, 0], rcond=None)[0][1]
+    ky = np.linalg.lstsq(np.c_[np.ones(len(xy)), xy[:, 1]], uv[:, 1], rcond=None)[0][1]
+    assert kx > 0 and ky == pytest.approx(-kx, rel=1e-6)
+    assert np.abs(uv[:, 0] - uv[:, 0].mean() - kx * (xy[:, 0] - xy[:, 0].mean())).max() < 1e-6
+    assert ((uv >= 0) & (uv <= 220)).all()

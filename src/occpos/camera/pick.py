@@ -1,7 +1,8 @@
 """``occpos calibrate pick``: click landmark pixels on a frame in a local web page, write ``POINTS.csv``.
 
 A standard-library HTTP server on 127.0.0.1 serves one plain HTML/JS page, the image and the landmark list.
-The user clicks each landmark in turn (zoom buttons / keys, undo, skip); the page POSTs the clicks as JSON and the
+The user clicks each landmark in turn (zoom buttons / keys, undo, skip; a small floor map in the corner, SVG drawn
+from the landmark list, shows where on the floor the landmark to click is: x right, y up, one scale, a scale bar); the page POSTs the clicks as JSON and the
 server writes ``id,u,v`` (pixels of the ORIGINAL image, OpenCV convention: pixel centres at integers, so the
 page maps a click at CSS offset ``o`` on an image displayed with scale ``s`` to ``o / s - 0.5``) and stops.
 
@@ -42,6 +43,12 @@ PAGE = r"""<!doctype html>
  .lb { position: absolute; color: #0f0; font-weight: bold; text-shadow: 0 0 3px #000; pointer-events: none;
        transform: translate(9px, -20px); }
  #msg { color: #8f8; } #err { color: #f88; }
+ #mapbox { position: fixed; right: 8px; bottom: 8px; z-index: 3; background: rgba(255,255,255,0.92);
+           border: 1px solid #888; pointer-events: none; color: #000; font: 11px sans-serif; }
+ #mapbox.hidden { display: none; }
+ #map text { font: 11px sans-serif; }
+ #map .todo { fill: #fff; stroke: #333; } #map .done { fill: #2a2; stroke: #060; }
+ #map .skipped { fill: #bbb; stroke: #777; } #map .cur { fill: #ffd54f; stroke: #c00; stroke-width: 3; }
 </style></head><body>
 <div id="bar">
  <span id="prompt">loading...</span>
@@ -50,9 +57,11 @@ PAGE = r"""<!doctype html>
  <button id="zout" title="-">Zoom -</button><button id="zin" title="+">Zoom +</button>
  <button id="fit" title="0">Fit</button>
  <button id="save" title="Enter">Save</button>
+ <button id="maptoggle" title="m: the floor map of the landmarks">Map</button>
  <span id="zoom"></span> <span id="pos"></span> <span id="msg"></span> <span id="err"></span>
 </div>
 <div id="wrap"><img id="img" src="image" alt="frame"></div>
+<div id="mapbox"><svg id="map" width="220" height="220" xmlns="http://www.w3.org/2000/svg"></svg></div>
 <script>
 "use strict";
 let meta = null, points = [], order = 0, zoom = 1;
@@ -77,6 +86,36 @@ function prompt() {
   $("prompt").textContent = lm ? `Click landmark ${lm.id} (x=${lm.x} m, y=${lm.y} m, z=${lm.z} m)  ` +
       `[${order + 1}/${meta.landmarks.length}]` : `All landmarks done (${points.length} clicked): Save`;
 }
+const MAP = 220, PAD = 26;              // floor map: px size, px margin
+function mapScale() {                  // metres -> map px: one scale on both axes, x right, y up
+  const xs = meta.landmarks.map((l) => l.x), ys = meta.landmarks.map((l) => l.y);
+  const x0 = Math.min(...xs), y0 = Math.min(...ys);
+  const span = Math.max(Math.max(...xs) - x0, Math.max(...ys) - y0, 1);
+  const k = (MAP - 2 * PAD) / span;
+  return [(x) => PAD + (x - x0) * k, (y) => MAP - PAD - (y - y0) * k, k];
+}
+function svgEl(tag, attrs, text) {
+  const e = document.createElementNS("http://www.w3.org/2000/svg", tag);
+  for (const [k, v] of Object.entries(attrs)) e.setAttribute(k, v);
+  if (text !== undefined) e.textContent = text;
+  return e;
+}
+function drawMap() {                   // where the landmark to click is on the floor
+  const svg = $("map"); svg.replaceChildren();
+  if (!meta || !meta.landmarks.length) return;
+  const [mx, my, k] = mapScale(), cur = current();
+  const state = new Map(points.map((p) => [p.id, p.skipped ? "skipped" : "done"]));
+  svg.appendChild(svgEl("text", { x: 4, y: 12 }, "floor (m): x right, y up"));
+  const bar = Math.pow(10, Math.floor(Math.log10((MAP - 2 * PAD) / k / 2)));   // scale bar: 1, 10, 0.1 m ...
+  svg.appendChild(svgEl("line", { x1: 6, y1: MAP - 8, x2: 6 + bar * k, y2: MAP - 8, stroke: "#000" }));
+  svg.appendChild(svgEl("text", { x: 10 + bar * k, y: MAP - 4 }, `${bar} m`));
+  for (const lm of meta.landmarks) {
+    const cls = cur && lm.id === cur.id ? "cur" : (state.get(lm.id) || "todo");
+    svg.appendChild(svgEl("circle", { cx: mx(lm.x), cy: my(lm.y), r: cls === "cur" ? 7 : 4, class: cls,
+                                      "data-id": lm.id }));
+    svg.appendChild(svgEl("text", { x: mx(lm.x) + 6, y: my(lm.y) - 6 }, lm.id));
+  }
+}
 function redraw() {
   wrap.querySelectorAll(".mk,.lb").forEach((e) => e.remove());
   const [sx, sy] = scale();
@@ -87,6 +126,7 @@ function redraw() {
     l.textContent = p.id; wrap.appendChild(m); wrap.appendChild(l);
   }
   prompt();
+  drawMap();
 }
 function handleClick(ev) {             // the one click path: real mouse events and the ?auto= replay
   const lm = current(); if (!lm) return;
@@ -114,6 +154,7 @@ img.addEventListener("mousemove", (ev) => {
 });
 $("undo").onclick = undo; $("skip").onclick = skip; $("save").onclick = save; $("fit").onclick = fit;
 $("zin").onclick = () => setZoom(zoom * 1.5); $("zout").onclick = () => setZoom(zoom / 1.5);
+$("maptoggle").onclick = () => $("mapbox").classList.toggle("hidden");
 document.addEventListener("keydown", (ev) => {
   if (ev.key === "u" || ev.key === "Backspace") undo();
   else if (ev.key === "s") skip();
@@ -121,6 +162,7 @@ document.addEventListener("keydown", (ev) => {
   else if (ev.key === "-") setZoom(zoom / 1.5);
   else if (ev.key === "0") fit();
   else if (ev.key === "Enter") save();
+  else if (ev.key === "m") $("mapbox").classList.toggle("hidden");
 });
 function replay(spec) {                // test hook: original pixels -> screen coords -> handleClick
   for (const item of spec.split(";")) {
