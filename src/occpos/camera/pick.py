@@ -2,9 +2,10 @@
 
 A standard-library HTTP server on 127.0.0.1 serves one plain HTML/JS page, the image and the landmark list.
 The user clicks each landmark in turn (zoom buttons / keys, undo, skip; a small floor map in the corner, SVG drawn
-from the landmark list, shows where on the floor the landmark to click is: x right, y up, one scale, a scale bar); the page POSTs the clicks as JSON and the
-server writes ``id,u,v`` (pixels of the ORIGINAL image, OpenCV convention: pixel centres at integers, so the
-page maps a click at CSS offset ``o`` on an image displayed with scale ``s`` to ``o / s - 0.5``) and stops.
+from the landmark list, shows where on the floor the landmark to click is: x right, y up, one scale, a scale
+bar); the page POSTs the clicks as JSON and the server writes ``id,u,v`` (pixels of the ORIGINAL image,
+OpenCV convention: pixel centres at integers, so the page maps a click at CSS offset ``o`` on an image
+displayed with scale ``s`` to ``o / s - 0.5``) and stops.
 
 Test hook: ``?auto=u1,v1;u2,v2;skip;...`` replays clicks (original pixels) through the same click handler,
 converting them to screen coordinates with the page's current display scale, then saves.
