@@ -73,3 +73,9 @@ def test_track_prints_the_rate_on_stderr(tmp_path, capsys):
     assert rc == 0, err
     lines = [ln for ln in err.splitlines() if ln.startswith("occpos: frame rate ")]
     assert len(lines) == 1 and f"from the times in {sim / 'irl.jsonl'}" in lines[0], err
+
+
+def test_fps_equal_to_the_keypoints_times_is_not_flagged(tmp_path):
+    kp = _keypoints(tmp_path / "kp.jsonl", [i / 7.0 for i in range(30)])
+    rate = frame_rate(_job(tmp_path, keypoints=kp, fps=7.0), Inputs(camera=look_at_camera([0, 0, 3], [4, 0, 0])))
+    assert rate.text == f"7 frames/s from the times in {kp}"

@@ -333,7 +333,8 @@ def frame_rate(job: TrackJob, inputs: Inputs) -> FrameRate:
     if job.keypoints is not None:
         fps = _keypoints_times_fps(Path(job.keypoints))
         if fps is not None:
-            ignored = f" (--fps {_fmt(job.fps)} is not used for times)" if job.fps else ""
+            differs = job.fps and abs(job.fps - fps) > 1e-3 * fps
+            ignored = f" (--fps {_fmt(job.fps)} is not used for times)" if differs else ""
             return FrameRate(fps, "keypoints times", f"{_fmt(fps)} frames/s from the times in {job.keypoints}"
                              + ignored)
         if job.fps:
