@@ -67,12 +67,25 @@ def test_track_prints_the_rate_on_stderr(tmp_path, capsys):
 
     sim = tmp_path / "sim"
     write_result(run_scene(str(REPO / "scenes" / "thesis_static.yaml")), sim)
-    rc = main(["track", "-k", str(sim / "irl.jsonl"), "-c", str(sim / "irl.yaml"), "-o", str(tmp_path / "out"),
-               "-q", "--max-frames", "3"])
+    argv = ["track", "-k", str(sim / "irl.jsonl"), "-c", str(sim / "irl.yaml"), "--max-frames", "3", "--no-map"]
+    rc = main([*argv, "-o", str(tmp_path / "out")])
     err = capsys.readouterr().err
     assert rc == 0, err
     lines = [ln for ln in err.splitlines() if ln.startswith("occpos: frame rate ")]
-    assert len(lines) == 1 and f"from the times in {sim / 'irl.jsonl'}" in lines[0], err
+    assert lines == [f"occpos: frame rate 10 frames/s from the times in {sim / 'irl.jsonl'}"], err
+    assert main([*argv, "-o", str(tmp_path / "quiet"), "-q"]) == 0
+    assert "frame rate" not in capsys.readouterr().err       # --quiet: errors only
+
+
+def test_corrupt_keypoints_give_no_rate_and_no_traceback(tmp_path):
+    kp = tmp_path / "kp.jsonl"
+    kp.write_bytes(b'{"frame": 0}\n[1, 2]\n{"frame": "x", "time": null}\n\xff\xfe\n{"frame": 5, "time": 1.0}\n')
+    rate = frame_rate(_job(tmp_path, keypoints=kp), Inputs(camera=look_at_camera([0, 0, 3], [4, 0, 0])))
+    assert rate.fps is None and rate.origin == "none"
+    (tmp_path / "bad.jsonl").write_bytes(b"garbage")
+    rate = frame_rate(_job(tmp_path, keypoints=tmp_path / "bad.jsonl"), Inputs(camera=look_at_camera([0, 0, 3],
+                                                                                                      [4, 0, 0])))
+    assert rate.fps is None
 
 
 def test_fps_equal_to_the_keypoints_times_is_not_flagged(tmp_path):

@@ -236,4 +236,4 @@ def test_sigint_works_when_started_with_sigint_ignored(tmp_path, thesis_camera):
     s = json.loads((out / "summary.json").read_text())
     last_row = max(r["frame"] for r in read_positions(csv_path))
     assert s["interrupted"] is True and s["frames"]["last"] == last_row  # both walkers are seen every frame
-    assert f"{s['frames']['processed']} frames" in lines[-1]  # the interrupted line (the frame-rate line is first)
+    assert f"{s['frames']['processed']} frames" in lines[0]

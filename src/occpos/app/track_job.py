@@ -308,19 +308,23 @@ def _keypoints_times_fps(path: Path) -> float | None:
 
     from occpos.pose.formats import detect_format
 
-    if detect_format(path) != "occpos-jsonl":
-        return None
     pairs = []
-    with open(path, "rb") as fh:
-        for raw in fh:
-            with contextlib.suppress(ValueError, TypeError, AttributeError):
-                obj = json.loads(raw)
-                pairs.append((float(obj["frame"]), float(obj["time"])))
-            if len(pairs) >= _RATE_LINES:
-                break
+    try:
+        if detect_format(path) != "occpos-jsonl":
+            return None
+        with open(path, "rb") as fh:
+            for raw in fh:
+                with contextlib.suppress(ValueError, TypeError, KeyError, IndexError, AttributeError):
+                    obj = json.loads(raw)
+                    pairs.append((float(obj["frame"]), float(obj["time"])))
+                if len(pairs) >= _RATE_LINES:
+                    break
+    except (OSError, OccposError):  # unreadable: the keypoints reader reports it, with the line
+        return None
     if len(pairs) < 2 or not pairs[-1][1] > pairs[0][1]:
         return None
-    return (pairs[-1][0] - pairs[0][0]) / (pairs[-1][1] - pairs[0][1])
+    fps = (pairs[-1][0] - pairs[0][0]) / (pairs[-1][1] - pairs[0][1])
+    return fps if np.isfinite(fps) and fps > 0 else None
 
 
 def _fmt(fps: float) -> str:
@@ -355,10 +359,11 @@ def frame_rate(job: TrackJob, inputs: Inputs) -> FrameRate:
 
 
 def print_frame_rate(job: TrackJob, inputs: Inputs) -> FrameRate:
-    """Print the job's frame rate and its origin on stderr, once (also with --quiet: times and speeds depend
-    on it)."""
+    """Print the job's frame rate and its origin on stderr, once, before the first frame (not with ``--quiet``,
+    like the expected-sigma table: scripts get one line per error)."""
     rate = frame_rate(job, inputs)
-    print(f"occpos: frame rate {rate.text}", file=sys.stderr, flush=True)
+    if job.progress:
+        print(f"occpos: frame rate {rate.text}", file=sys.stderr, flush=True)
     return rate
 
 
