@@ -337,8 +337,8 @@ def frame_rate(job: TrackJob, inputs: Inputs) -> FrameRate:
     if job.keypoints is not None:
         fps = _keypoints_times_fps(Path(job.keypoints))
         if fps is not None:
-            differs = job.fps and abs(job.fps - fps) > 1e-3 * fps
-            ignored = f" (--fps {_fmt(job.fps)} is not used for times)" if differs else ""
+            differs = job.fps is not None and abs(job.fps - fps) > 1e-3 * fps
+            ignored = f" (--fps {job.fps:.3g} is not used for times)" if differs else ""
             return FrameRate(fps, "keypoints times", f"{_fmt(fps)} frames/s from the times in {job.keypoints}"
                              + ignored)
         if job.fps:
