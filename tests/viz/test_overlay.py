@@ -145,3 +145,15 @@ def test_legend_line_at_the_bottom(thesis_camera):
     lines = legend_lines(LEGEND, 300)                                # a small frame: wrapped, nothing lost
     assert len(lines) > 1 and " | ".join(lines) == LEGEND
     assert all(text_size(ln, 0.45)[0] <= 300 for ln in lines if " | " in ln)
+
+
+def test_cached_legend_equals_drawing_it():
+    """The legend is drawn once per frame size and composited: the same pixels as drawing it on the frame."""
+    from occpos.viz.overlay import _legend_onto, draw_legend
+
+    frame = np.random.default_rng(3).integers(0, 256, (300, 500, 3), dtype=np.uint8)
+    direct, cached = frame.copy(), frame.copy()
+    _legend_onto(direct, LEGEND, 0.45)
+    draw_legend(cached)
+    assert (direct != frame).any()
+    assert np.abs(direct.astype(int) - cached.astype(int)).max() <= 2

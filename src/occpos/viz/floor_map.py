@@ -2,6 +2,14 @@
 
 World x points right and world y up in the picture. The camera's view is the floor footprint of the image
 border (back-projected onto z = 0, cut at ``max_range`` metres where the border looks above the horizon).
+
+map.png (:func:`render_map`): the map area is cropped to where people walk (every track sample, and the
+landmarks, + 1 m); a camera off it is an arrow at the map's edge towards it, labelled with its height and
+distance. Tick labels in metres and the axis titles sit in margins around the area. Per track: the last
+:data:`TAIL_S` seconds solid in the track's colour (:func:`occpos.viz.overlay.track_colour`: ids less than 12 apart
+never share one), the earlier part faint; coasting samples as white dots ringed in the colour; 95 % ellipses at
+:data:`N_ELLIPSES` samples (first, middle, last); hollow start, filled end. Labels (track ids, landmarks,
+cameras) are placed by :mod:`occpos.viz.labels`: never over one another.
 """
 
 from __future__ import annotations

@@ -17,6 +17,11 @@ FONT = cv2.FONT_HERSHEY_SIMPLEX
 _RINGS = (5.0, 12.0, 22.0, 36.0, 54.0, 76.0)   # px from the anchor: the near rings first
 _ANGLES = np.radians([-45, 45, 0, 180, -90, 90, -135, 135])  # up-right first (v down: -45 deg is up-right)
 _PAD = 2  # px of free space kept around every label
+# the candidate spots of :func:`candidates`: per ring, 8 directions, then above / below shifted left / right
+_R = np.repeat(np.asarray(_RINGS), len(_ANGLES) + 4)
+_A = np.tile(np.concatenate([_ANGLES, np.radians([-90, -90, 90, 90])]), len(_RINGS))
+_DX, _DY = np.cos(_A), np.sin(_A)
+_SHIFT = np.tile(np.concatenate([np.zeros(len(_ANGLES)), [1, -1, 1, -1]]), len(_RINGS))
 
 
 @dataclass
@@ -36,9 +41,9 @@ def text_size(text: str, scale: float, thickness: int = 1) -> tuple[int, int]:
 
 def put_outlined(img: np.ndarray, text: str, org: tuple[int, int], scale: float, colour: tuple[int, int, int],
                  halo: tuple[int, int, int]) -> None:
-    """``text`` at ``org`` (baseline, px) with a 1 px ``halo`` outline: the same glyphs shifted by 1 px around
-    (OpenCV 5's fonts grow wider with the thickness, so a thick halo would not fit the text)."""
-    for dx, dy in ((-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)):
+    """``text`` at ``org`` (baseline, px) with a 1 px ``halo`` outline: the same glyphs shifted by 1 px left,
+    right, up and down (OpenCV 5's fonts grow wider with the thickness, so a thick halo would not fit the text)."""
+    for dx, dy in ((-1, 0), (1, 0), (0, -1), (0, 1)):
         cv2.putText(img, text, (org[0] + dx, org[1] + dy), FONT, scale, halo, 1, cv2.LINE_AA)
     cv2.putText(img, text, org, FONT, scale, colour, 1, cv2.LINE_AA)
 
@@ -54,13 +59,9 @@ def candidates(anchor: np.ndarray | Sequence[float], size: tuple[int, int]) -> n
     that distance in each of 8 directions, then above and below with the box's left or right end at the anchor
     (room for a long label near the area's side)."""
     w, h = size
-    r = np.repeat(np.asarray(_RINGS), len(_ANGLES) + 4)
-    a = np.tile(np.r_[_ANGLES, np.radians([-90, -90, 90, 90])], len(_RINGS))
-    shift = np.tile(np.r_[np.zeros(len(_ANGLES)), [1, -1, 1, -1]], len(_RINGS)) * (w / 2 - 2)
-    dx, dy = np.cos(a), np.sin(a)
-    x0 = anchor[0] + dx * r - w / 2 + dx * w / 2 + shift
-    y0 = anchor[1] + dy * r - h / 2 + dy * h / 2
-    return np.c_[x0, y0, x0 + w, y0 + h]
+    x0 = anchor[0] + _DX * _R - w / 2 + _DX * w / 2 + _SHIFT * (w / 2 - 2)
+    y0 = anchor[1] + _DY * _R - h / 2 + _DY * h / 2
+    return np.column_stack([x0, y0, x0 + w, y0 + h])
 
 
 def place_labels(anchors: np.ndarray, sizes: Sequence[tuple[int, int]], bounds: tuple[float, float, float, float],

@@ -13,6 +13,7 @@ to the last complete frame (an .mp4 without its final index is unreadable).
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +32,8 @@ PALETTE = ((180, 119, 31), (0, 230, 0), (0, 0, 255), (254, 0, 255), (78, 167, 19
 _MIN_CONF = 0.3  # keypoints drawn only above this confidence (as EstimateConfig.min_keypoint_conf's default)
 _ELLIPSE_SIGMA = 2.0  # covariance ellipses drawn at 2 standard deviations
 _ELLIPSE_POINTS = 24
+_ANGLES = np.linspace(0, 2 * np.pi, _ELLIPSE_POINTS, endpoint=False)
+_UNIT_CIRCLE = np.column_stack([np.cos(_ANGLES), np.sin(_ANGLES)])
 _DOT_R = 5          # px: radius of the floor-position dot
 _RING_MIN_PX = _DOT_R + 4  # px: the 2-sigma ring is drawn at least this far from the dot's centre
 _LINE_ALPHA = 0.35  # opacity of the keypoint-to-floor lines and crosses (the person stays visible under them)
@@ -47,8 +50,12 @@ def ellipse_points(xy: np.ndarray, cov: np.ndarray, n_sigma: float = _ELLIPSE_SI
                    n: int = _ELLIPSE_POINTS) -> np.ndarray:
     """(2,) centre m, (2, 2) covariance m^2 -> (n, 2) floor points of the n_sigma ellipse."""
     w, v = np.linalg.eigh(np.asarray(cov, float))
-    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    circle = np.stack([np.cos(a), np.sin(a)], axis=1) * (n_sigma * np.sqrt(np.maximum(w, 0)))
+    if n == _ELLIPSE_POINTS:
+        unit = _UNIT_CIRCLE
+    else:
+        a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+        unit = np.column_stack([np.cos(a), np.sin(a)])
+    circle = unit * (n_sigma * np.sqrt(np.maximum(w, 0)))
     return np.asarray(xy, float) + circle @ v.T
 
 
@@ -75,11 +82,11 @@ def ring_points(camera: Any, xy: np.ndarray, cov: np.ndarray, centre: np.ndarray
                 min_px: float = _RING_MIN_PX) -> np.ndarray:
     """(n, 2) image px of the 2-sigma floor ellipse around the (2,) px ``centre``, every point pushed out to at
     least ``min_px`` from it (a small ellipse stays visible around the dot); rows NaN where it does not project."""
-    uv = camera.project(np.c_[ellipse_points(xy, cov), np.zeros(_ELLIPSE_POINTS)])
+    pts = ellipse_points(xy, cov)
+    uv = camera.project(np.column_stack([pts, np.zeros(len(pts))]))
     d = uv - centre
     r = np.linalg.norm(d, axis=1)
-    a = np.linspace(0, 2 * np.pi, _ELLIPSE_POINTS, endpoint=False)
-    unit = np.where((r > 1e-9)[:, None], d / np.maximum(r, 1e-9)[:, None], np.c_[np.cos(a), np.sin(a)])
+    unit = np.where((r > 1e-9)[:, None], d / np.maximum(r, 1e-9)[:, None], _UNIT_CIRCLE)
     return centre + unit * np.maximum(r, min_px)[:, None]
 
 
@@ -89,20 +96,38 @@ def _draw_ring(img: np.ndarray, pts: np.ndarray, colour: tuple[int, int, int]) -
         cv2.polylines(img, [np.round(pts[good]).astype(np.int32)], True, colour, 2, cv2.LINE_AA)
 
 
-def _floor_lines(layer: np.ndarray, camera: Any, est: Any, colour: tuple[int, int, int]) -> None:
-    """Each keypoint joined to its floor point (a cross), drawn on ``layer`` (blended faintly afterwards)."""
-    fp = est.floor_points
-    if fp is None:
-        return
-    fp = np.asarray(fp, float)
+def _floor_segments(camera: Any, est: Any) -> np.ndarray:
+    """(k, 2, 2) px: each keypoint (row 0) and its floor point projected into the image (row 1), finite only."""
+    if est.floor_points is None:
+        return np.empty((0, 2, 2))
+    fp = np.asarray(est.floor_points, float)
     good = np.all(np.isfinite(fp), axis=1)
-    if not good.any():
+    uv = camera.project(np.column_stack([fp[good], np.zeros(good.sum())])) if good.any() else np.empty((0, 2))
+    seg = np.stack([est.keypoints[good, :2], uv], axis=1)
+    ok = np.all(np.isfinite(seg), axis=(1, 2)) & np.all(np.abs(seg) < 1e5, axis=(1, 2))
+    return seg[ok]
+
+
+def draw_faint_floor_lines(img: np.ndarray, camera: Any, estimates: list, colours: list) -> None:
+    """Every estimate's keypoints joined to their floor points (a cross at each), blended at :data:`_LINE_ALPHA`
+    into ``img`` within the lines' bounding box only (drawn first: skeletons and dots go on top, at full colour)."""
+    segs = [(_floor_segments(camera, e), c) for e, c in zip(estimates, colours, strict=True)]
+    segs = [(sg, c) for sg, c in segs if len(sg)]
+    if not segs:
         return
-    uv = camera.project(np.c_[fp[good], np.zeros(good.sum())])
-    for k, p in zip(np.flatnonzero(good), uv, strict=True):
-        if _finite(p):
-            cv2.line(layer, _pt(est.keypoints[k]), _pt(p), colour, 1, cv2.LINE_AA)
-            cv2.drawMarker(layer, _pt(p), colour, cv2.MARKER_CROSS, 7, 1)
+    allp = np.concatenate([sg.reshape(-1, 2) for sg, _ in segs])
+    h, w = img.shape[:2]
+    x0, y0 = np.clip(np.floor(allp.min(axis=0)).astype(int) - 5, 0, [w, h])
+    x1, y1 = np.clip(np.ceil(allp.max(axis=0)).astype(int) + 6, 0, [w, h])
+    if x1 <= x0 or y1 <= y0:
+        return
+    sub = img[y0:y1, x0:x1]
+    layer = sub.copy()
+    for sg, colour in segs:
+        for a, b in sg - [x0, y0]:
+            cv2.line(layer, _pt(a), _pt(b), colour, 1, cv2.LINE_AA)
+            cv2.drawMarker(layer, _pt(b), colour, cv2.MARKER_CROSS, 7, 1)
+    cv2.addWeighted(layer, _LINE_ALPHA, sub, 1 - _LINE_ALPHA, 0, dst=sub)
 
 
 def track_text(track_id: int, row: Any, coasting: bool = False) -> str:
@@ -114,13 +139,11 @@ def track_text(track_id: int, row: Any, coasting: bool = False) -> str:
     return f"{tid}  {row.x:.1f}, {row.y:.1f} m  {row.speed:.1f} m/s"
 
 
-def _draw_person(img: np.ndarray, layer: np.ndarray, camera: Any, est: Any, tid: int, row: Any) -> Label | None:
-    """Skeleton, faint floor lines (on ``layer``), dot and 2-sigma ring of one estimate; its label (None while
-    unconfirmed)."""
+def _draw_person(img: np.ndarray, camera: Any, est: Any, tid: int, row: Any) -> Label | None:
+    """Skeleton, dot and 2-sigma ring of one estimate; its label (None while unconfirmed)."""
     colour = track_colour(tid)
     draw_skeleton(img, est.keypoints, colour)
-    _floor_lines(layer, camera, est, colour)
-    c = camera.project(np.r_[est.xy, est.z])[0]
+    c = camera.project(np.append(est.xy, est.z))[0]
     if _finite(c):
         _draw_ring(img, ring_points(camera, est.xy, est.cov, c), colour)
         cv2.circle(img, _pt(c), _DOT_R, colour, -1, cv2.LINE_AA)
@@ -159,8 +182,7 @@ def legend_lines(text: str, width: int, scale: float = 0.45) -> list[str]:
     return lines
 
 
-def draw_legend(img: np.ndarray, text: str = LEGEND, scale: float = 0.45) -> None:
-    """The legend at the bottom of the frame, wrapped to the frame's width (one line on a wide frame)."""
+def _legend_onto(img: np.ndarray, text: str, scale: float) -> None:
     h, w = img.shape[:2]
     lines = legend_lines(text, w - 16, scale)
     step = text_size("Ag", scale)[1] + 4
@@ -168,14 +190,36 @@ def draw_legend(img: np.ndarray, text: str = LEGEND, scale: float = 0.45) -> Non
         _outlined(img, line, (8, h - 8 - step * (len(lines) - 1 - i)), scale)
 
 
+@functools.lru_cache(maxsize=8)
+def _legend_layers(w: int, h: int, text: str, scale: float) -> tuple[int, np.ndarray, np.ndarray]:
+    """The legend drawn once per frame size, on black and on white: (top row, ink (n, w, 3), see-through (n, w, 3)),
+    so that a frame's rows become ``ink + see_through * frame`` (exact: text drawing is affine in the background)."""
+    black, white = np.zeros((h, w, 3), np.uint8), np.full((h, w, 3), 255, np.uint8)
+    _legend_onto(black, text, scale)
+    _legend_onto(white, text, scale)
+    rows = np.flatnonzero(black.any(axis=(1, 2)) | (white != 255).any(axis=(1, 2)))
+    if not len(rows):
+        return 0, np.zeros((0, w, 3), np.float32), np.ones((0, w, 3), np.float32)
+    top, bottom = int(rows.min()), int(rows.max()) + 1
+    ink = black[top:bottom].astype(np.float32)
+    return top, ink, (white[top:bottom].astype(np.float32) - ink) / 255.0
+
+
+def draw_legend(img: np.ndarray, text: str = LEGEND, scale: float = 0.45) -> None:
+    """The legend at the bottom of the frame, wrapped to the frame's width (one line on a wide frame); rendered
+    once per frame size and composited (the text drawing cost ~3 ms a frame)."""
+    top, ink, through = _legend_layers(img.shape[1], img.shape[0], text, scale)
+    strip = img[top:top + len(ink)]
+    strip[:] = np.clip(ink + through * strip + 0.5, 0, 255).astype(np.uint8)
+
+
 def annotate(image: np.ndarray, camera: Any, result: Any, label: str = "") -> np.ndarray:
     """Annotated copy of a frame. ``result`` is a :class:`occpos.track.stage.FrameResult`."""
     img = image.copy()
-    layer = img.copy()
     rows = {r.track_id: r for r in result.rows}
-    labels = [_draw_person(img, layer, camera, est, tid, rows.get(tid))
+    draw_faint_floor_lines(img, camera, result.estimates, [track_colour(t) for t in result.track_ids])
+    labels = [_draw_person(img, camera, est, tid, rows.get(tid))
               for est, tid in zip(result.estimates, result.track_ids, strict=True)]
-    cv2.addWeighted(layer, _LINE_ALPHA, img, 1 - _LINE_ALPHA, 0, dst=img)  # the floor lines, faint
     estimated = set(result.people_index)
     for j, person in enumerate(result.people):  # detections that gave no estimate
         if j not in estimated:
