@@ -96,6 +96,15 @@ def _draw_ring(img: np.ndarray, pts: np.ndarray, colour: tuple[int, int, int]) -
         cv2.polylines(img, [np.round(pts[good]).astype(np.int32)], True, colour, 2, cv2.LINE_AA)
 
 
+def draw_floor_polyline(img: np.ndarray, camera: Any, xy: np.ndarray, colour: tuple[int, int, int],
+                        closed: bool = True, thickness: int = 1) -> None:
+    """Project (N, 2) floor points (m, z = 0) and draw them as a polyline (the web console's video overlay)."""
+    uv = camera.project(np.c_[xy, np.zeros(len(xy))])
+    good = np.all(np.isfinite(uv), axis=1) & np.all(np.abs(uv) < 1e5, axis=1)
+    if good.sum() >= 2:
+        cv2.polylines(img, [np.round(uv[good]).astype(np.int32)], closed, colour, thickness, cv2.LINE_AA)
+
+
 def _floor_segments(camera: Any, est: Any) -> np.ndarray:
     """(k, 2, 2) px: each keypoint (row 0) and its floor point projected into the image (row 1), finite only."""
     if est.floor_points is None:
