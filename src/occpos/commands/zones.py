@@ -8,8 +8,12 @@ log, never as the only protective measure.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
+
+if TYPE_CHECKING:
+    from occpos.zones.spec import ZoneFile
 
 DISCLAIMER = ("occpos is a monitoring and assistance layer, not a safety-rated device: no PL/SIL; the safety "
               "function belongs to certified devices.")
@@ -43,14 +47,25 @@ def check(
     zf = read_zones(zones)
     check_output_dir(outdir, (EVENTS, STATES), overwrite=overwrite)
     summary = replay(positions, zf, outdir)
-    typer.echo(f"S = K * T + C = {zf.approach_speed:g} m/s * ({zf.response_time:g} + {zf.stop_time:g}) s + "
-               f"{zf.intrusion:g} m = {zf.separation:.3f} m; Z = {zf.z_factor:.3f} * sigma_d "
-               f"(confidence {zf.confidence:g})")
+    _echo_separation(zf)
     for name, secs in summary.seconds.items():
         parts = ", ".join(f"{state} {s:.2f} s" for state, s in sorted(secs.items()))
         typer.echo(f"zone {name}: {parts or 'one frame only'}")
     typer.echo(f"{summary.frames} frames, {summary.events} events; wrote {outdir / EVENTS}, {outdir / STATES}")
     typer.echo(DISCLAIMER)
+
+
+def _echo_separation(zf: ZoneFile) -> None:
+    """S = K * T + C (ISO 13855), and per zone S_p (ISO/TS 15066) where machine terms add to it."""
+    typer.echo(f"S = K * T + C = {zf.approach_speed:g} m/s * ({zf.response_time:g} + {zf.stop_time:g}) s + "
+               f"{zf.intrusion:g} m = {zf.separation:.3f} m; Z = {zf.z_factor:.3f} * sigma_d "
+               f"(confidence {zf.confidence:g})")
+    for zone, s_p in zip(zf.zones, zf.separations, strict=True):
+        s_r, s_s = zf.machine_terms(zone)
+        if s_r or s_s or zf.machine_uncertainty:
+            typer.echo(f"zone {zone.name}: S_p = S_h + S_r + S_s + C + Z_r = {zf.separation - zf.intrusion:.3f} + "
+                       f"{s_r:.3f} + {s_s:.3f} + {zf.intrusion:g} + {zf.machine_uncertainty:g} m = {s_p:.3f} m "
+                       "(ISO/TS 15066; Z_d = Z per person)")
 
 
 def register(app: typer.Typer) -> None:

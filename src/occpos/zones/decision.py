@@ -3,22 +3,27 @@
 For person i and zone z: d = distance from the position to the polygon (0 inside), u = unit vector toward the
 nearest polygon point, sigma_d = sqrt(u^T Sigma u) from the position covariance (d = 0: the largest standard
 deviation, sqrt(lambda_max(Sigma)), since every direction is as near), Z = Phi^-1(confidence) * sigma_d and
-S = K * (response_time + stop_time) + C (ISO 13855). The margin is d - Z - S:
+S = K * (response_time + stop_time) + C (ISO 13855; per zone the ISO/TS 15066 S_p when a machine speed is given,
+:attr:`occpos.zones.spec.ZoneFile.separations`). The margin is d - Z - S:
 
 * protective if margin <= 0 for any person;
 * warning if margin <= warning_margin for any person;
-* clear otherwise (and with nobody tracked).
+* clear otherwise (and with nobody tracked);
+* fault for a moving zone without a machine pose at the frame time (:mod:`occpos.zones.motion`; reason
+  'machine pose ...', margins NaN).
 
-Coasting (predicted) positions count like measured ones, with their grown covariance.
+Coasting (predicted) positions count like measured ones, with their grown covariance. A moving zone's polygon is
+placed by the machine pose at the frame time before the distances are taken.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from occpos.zones.geometry import PolygonSet, nearest
+from occpos.zones.motion import PoseSource, open_source
 from occpos.zones.spec import ZoneFile
 
 PROTECTIVE, WARNING, CLEAR, FAULT = "protective", "warning", "clear", "fault"
@@ -52,6 +57,7 @@ class Measure:
     worst: np.ndarray
     min_margin: np.ndarray
     raw: list[str]
+    faults: list[str] = field(default_factory=list)   # (Zn,) why a zone's raw state is fault ('' otherwise)
 
 
 def sigma_along(cov: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -69,21 +75,42 @@ class SeparationRule:
     """The rule of the module docstring for the zones of one :class:`ZoneFile` (geometry packed once)."""
 
     def __init__(self, zf: ZoneFile) -> None:
-        self.polygons = PolygonSet.from_polygons([z.polygon for z in zf.zones])
-        self.separation = zf.separation                              # S, m
+        self.polygons = PolygonSet.from_polygons([z.polygon for z in zf.zones])  # world, or machine frame
+        self.separation = zf.separations                             # (Zn,) S (S_p with machine terms), m
         self.z_factor = zf.z_factor                                  # Phi^-1(confidence)
         self.warning = np.array([z.warning_margin for z in zf.zones])  # (Zn,) m
+        self.moving: dict[int, PoseSource] = {z: open_source(zone.moving, zf.max_age)
+                                              for z, zone in enumerate(zf.zones) if zone.moving is not None}
 
-    def measure(self, people: People) -> Measure:
-        """One frame's people -> :class:`Measure` (vectorised over people x zones x edges)."""
-        near = nearest(self.polygons, people.xy)
+    def placed(self, time: float | None) -> tuple[PolygonSet, list[str]]:
+        """The polygons at frame ``time`` s and per zone why it has no pose ('' when placed or fixed)."""
+        faults = [""] * len(self.warning)
+        if not self.moving:
+            return self.polygons, faults
+        poses = np.zeros((len(self.warning), 3))
+        for z, source in self.moving.items():        # one lookup per moving zone, not per vertex
+            pose, why = source.pose_at(time) if time is not None else (None, "machine pose: no frame time")
+            if pose is None:
+                faults[z] = why
+            else:
+                poses[z] = pose
+        return self.polygons.placed(poses), faults
+
+    def measure(self, people: People, time: float | None = None) -> Measure:
+        """One frame's people (at capture ``time`` s, which places moving zones) -> :class:`Measure`
+        (vectorised over people x zones x edges)."""
+        polygons, faults = self.placed(time)
+        near = nearest(polygons, people.xy)
         sigma = sigma_along(people.cov, near.u)
         margin = near.d - self.z_factor * sigma - self.separation     # d - Z - S, (P, Zn)
+        lost = np.array([bool(f) for f in faults])
+        margin[:, lost] = np.nan
         n_zones = len(self.warning)
         if len(people.xy):
-            worst = np.argmin(margin, axis=0)
-            min_margin = margin[worst, np.arange(n_zones)]
+            worst = np.where(lost, -1, np.argmin(np.where(lost, 0.0, margin), axis=0))
+            min_margin = np.where(lost, np.nan, margin[np.maximum(worst, 0), np.arange(n_zones)])
         else:
-            worst, min_margin = np.full(n_zones, -1), np.full(n_zones, np.inf)
+            worst, min_margin = np.full(n_zones, -1), np.where(lost, np.nan, np.inf)
         raw = np.where(min_margin <= 0, PROTECTIVE, np.where(min_margin <= self.warning, WARNING, CLEAR))
-        return Measure(people, near.d, sigma, margin, worst, min_margin, raw.tolist())
+        raw = np.where(lost, FAULT, raw)
+        return Measure(people, near.d, sigma, margin, worst, min_margin, raw.tolist(), faults)

@@ -43,6 +43,16 @@ class PolygonSet:
         dx_dy = np.divide(e[..., 0], e[..., 1], out=np.zeros_like(len2), where=e[..., 1] != 0)
         return cls(a[..., 0], a[..., 1], e[..., 0], e[..., 1], inv_len2, dx_dy)
 
+    def placed(self, poses: np.ndarray) -> PolygonSet:
+        """Each zone's edges moved by its pose, (Zn, 3) [x m, y m, heading rad] (identity: [0, 0, 0]): world =
+        R(heading) local + (x, y), for all zones and edges at once (edge lengths, so ``inv_len2``, are kept)."""
+        c, s = np.cos(poses[:, 2, None]), np.sin(poses[:, 2, None])
+        ax = c * self.ax - s * self.ay + poses[:, 0, None]
+        ay = s * self.ax + c * self.ay + poses[:, 1, None]
+        ex, ey = c * self.ex - s * self.ey, s * self.ex + c * self.ey
+        dx_dy = np.divide(ex, ey, out=np.zeros_like(ex), where=ey != 0)
+        return PolygonSet(ax, ay, ex, ey, self.inv_len2, dx_dy)
+
 
 @dataclass(frozen=True)
 class Nearest:

@@ -15,6 +15,18 @@
         polygon: [[1.0, 2.0], [3.0, 2.0], [3.0, 4.0], [1.0, 4.0]]   # world metres, z ignored
         warning_margin: 1.0    # m beyond the protective distance
 
+Optional keys (absent: the ISO 13855 form above, a fixed polygon):
+
+* top level or per zone (the zone's value wins): ``machine_speed`` v_r (m/s, the machine's speed toward people)
+  and ``machine_stop_distance`` S_s (m, the machine's travel while it stops; absent: v_r * stop_time, constant
+  speed until standstill, the conservative bound). With them S is the ISO/TS 15066 protective separation distance
+  S_p = S_h + S_r + S_s + C + Z_d + Z_r with S_h = K (response_time + stop_time), S_r = v_r response_time,
+  C = ``intrusion``, Z_d = Z (per person, from the track covariance, not in S), Z_r = ``machine_uncertainty``
+  (m, top level, default 0; the machine's position uncertainty);
+* per zone ``moving: {file: pose.csv}`` or ``{topic: mqtt://host/machines/press/pose}``: the polygon is in the
+  machine's frame and placed by its pose at each frame time (:mod:`occpos.zones.motion`); a relative file path is
+  relative to the zone file.
+
 Every number is range-checked (:data:`RANGES`, with the reason of each bound), unknown keys are refused, and every
 error is one line naming the file and the key (``Z.yaml: zones[0].polygon[2]: expected ...``). A polygon has at
 least 3 finite vertices ``[x, y]`` or ``[x, y, z]`` (z ignored), a non-zero area and no crossing edges.
@@ -34,6 +46,7 @@ import numpy as np
 from occpos.errors import InputError
 from occpos.yamlio import read_yaml
 from occpos.zones.geometry import polygon_problem
+from occpos.zones.motion import MovingSpec, parse_topic_url, read_pose_track
 
 FORMAT = "occpos-zones/1"
 
@@ -51,20 +64,31 @@ RANGES: dict[str, tuple[float, float, bool, bool, str, str]] = {
     "restart_delay": (0.0, 3600.0, False, False, "s", "time clear must hold before leaving protective"),
     "max_age": (0.0, 60.0, True, False, "s", "data older than this -> fault"),
     "warning_margin": (0.0, 100.0, False, False, "m", "warning band beyond the protective distance"),
+    # ISO/TS 15066 robot speeds are a few m/s (collaborative: <= 1.5 m/s typical); 20 m/s refuses mm/s
+    "machine_speed": (0.0, 20.0, False, False, "m/s", "ISO/TS 15066 v_r, the machine's speed toward people"),
+    "machine_stop_distance": (0.0, 20.0, False, False, "m", "ISO/TS 15066 S_s, the machine's stopping travel"),
+    "machine_uncertainty": (0.0, 10.0, False, False, "m", "ISO/TS 15066 Z_r, the machine's position uncertainty"),
 }
 _TOP_KEYS = ("format", "approach_speed", "stop_time", "response_time", "intrusion", "confidence",
              "restart_delay", "max_age", "zones")
+_TOP_OPTIONAL = ("machine_speed", "machine_stop_distance", "machine_uncertainty")
 _ZONE_KEYS = ("name", "polygon", "warning_margin")
+_ZONE_OPTIONAL = ("moving", "machine_speed", "machine_stop_distance")
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")  # also an MQTT topic level and an OPC UA node name
 
 
 @dataclass(frozen=True)
 class Zone:
-    """One hazard area: ``polygon`` (V, 2) world metres (x, y), ``warning_margin`` m beyond S."""
+    """One hazard area: ``polygon`` (V, 2) m (x, y; world, or the machine's frame when ``moving``),
+    ``warning_margin`` m beyond S; ``machine_speed`` (m/s) / ``machine_stop_distance`` (m): this zone's ISO/TS
+    15066 values (None: the file's)."""
 
     name: str
     polygon: np.ndarray
     warning_margin: float
+    moving: MovingSpec | None = None
+    machine_speed: float | None = None
+    machine_stop_distance: float | None = None
 
 
 @dataclass(frozen=True)
@@ -80,11 +104,28 @@ class ZoneFile:
     restart_delay: float
     max_age: float
     zones: tuple[Zone, ...]
+    machine_speed: float = 0.0
+    machine_stop_distance: float | None = None
+    machine_uncertainty: float = 0.0
 
     @property
     def separation(self) -> float:
-        """S = K * T + C (m), T = response_time + stop_time (ISO 13855)."""
+        """S = K * T + C (m), T = response_time + stop_time (ISO 13855); per zone see :attr:`separations`."""
         return self.approach_speed * (self.response_time + self.stop_time) + self.intrusion
+
+    def machine_terms(self, zone: Zone) -> tuple[float, float]:
+        """The zone's ISO/TS 15066 machine terms (S_r, S_s) m: S_r = v_r * response_time, S_s = the stopping
+        distance given, else v_r * stop_time (0, 0 without a machine speed or stopping distance)."""
+        v = zone.machine_speed if zone.machine_speed is not None else self.machine_speed
+        stop = zone.machine_stop_distance if zone.machine_stop_distance is not None else self.machine_stop_distance
+        return v * self.response_time, (v * self.stop_time if stop is None else stop)
+
+    @property
+    def separations(self) -> np.ndarray:
+        """(Zn,) m per zone: S_p = S_h + S_r + S_s + C + Z_r (ISO/TS 15066; Z_d is Z, per person), which is the
+        ISO 13855 S = K * T + C (+ Z_r) for a zone without machine terms."""
+        return np.array([self.separation + sum(self.machine_terms(z)) + self.machine_uncertainty
+                         for z in self.zones])
 
     @property
     def z_factor(self) -> float:
@@ -106,15 +147,15 @@ def _number(path: Path, key: str, value: Any, range_key: str | None = None) -> f
     return v
 
 
-def _mapping(path: Path, where: str, value: Any, keys: tuple[str, ...]) -> dict[str, Any]:
-    """``value`` must be a mapping with keys among ``keys`` (all of them required)."""
+def _mapping(path: Path, where: str, value: Any, keys: tuple[str, ...],
+             optional: tuple[str, ...] = ()) -> dict[str, Any]:
+    """``value`` must be a mapping with keys among ``keys`` (all of them required) and ``optional``."""
     if not isinstance(value, dict):
         raise InputError(f"{path}: {where}: expected a mapping with {', '.join(keys)}, got {type(value).__name__}")
-    if "moving" in value and where != "top level":
-        raise InputError(f"{path}: {where}.moving: moving zones are not supported yet; give a fixed polygon")
-    unknown = sorted(str(k) for k in value if k not in keys)
+    unknown = sorted(str(k) for k in value if k not in keys and k not in optional)
     if unknown:
-        raise InputError(f"{path}: {where}: unknown key(s) {', '.join(unknown)} (expected {', '.join(keys)})")
+        raise InputError(f"{path}: {where}: unknown key(s) {', '.join(unknown)} (expected {', '.join(keys)}"
+                         f"{'; optional ' + ', '.join(optional) if optional else ''})")
     missing = [k for k in keys if k not in value]
     if missing:
         raise InputError(f"{path}: {where}: missing key(s) {', '.join(missing)}")
@@ -140,21 +181,38 @@ def _polygon(path: Path, where: str, value: Any) -> np.ndarray:
     return poly
 
 
+def _moving(path: Path, where: str, value: Any) -> MovingSpec:
+    """``{file: pose.csv}`` (read and checked now, relative to the zone file) or ``{topic: mqtt://...}``."""
+    if not isinstance(value, dict) or len(value) != 1 or next(iter(value)) not in ("file", "topic") or \
+            not isinstance(next(iter(value.values())), str):
+        raise InputError(f"{path}: {where}: expected {{file: pose.csv}} or {{topic: mqtt://host/a/topic}}, "
+                         f"got {value!r}")
+    if "topic" in value:
+        parse_topic_url(value["topic"], f"{path}: {where}.topic")
+        return MovingSpec(topic=value["topic"])
+    file = Path(value["file"])
+    file = file if file.is_absolute() else path.parent / file
+    return MovingSpec(file=file, track=read_pose_track(file))
+
+
 def _zone(path: Path, i: int, value: Any) -> Zone:
     where = f"zones[{i}]"
-    z = _mapping(path, where, value, _ZONE_KEYS)
+    z = _mapping(path, where, value, _ZONE_KEYS, _ZONE_OPTIONAL)
     name = z["name"]
     if not isinstance(name, str) or not _NAME.fullmatch(name):
         raise InputError(f"{path}: {where}.name: expected 1-64 letters, digits, '_', '.', '-' (starting with a "
                          f"letter or digit), got {name!r}")
+    machine = {k: _number(path, f"{where}.{k}", z[k], k) for k in ("machine_speed", "machine_stop_distance")
+               if k in z}
     return Zone(name=name, polygon=_polygon(path, f"{where}.polygon", z["polygon"]),
-                warning_margin=_number(path, f"{where}.warning_margin", z["warning_margin"], "warning_margin"))
+                warning_margin=_number(path, f"{where}.warning_margin", z["warning_margin"], "warning_margin"),
+                moving=_moving(path, f"{where}.moving", z["moving"]) if "moving" in z else None, **machine)
 
 
 def parse_zones(data: Any, path: str | Path) -> ZoneFile:
     """The parsed YAML of a zone file -> :class:`ZoneFile` (every rule of the module docstring)."""
     path = Path(path)
-    top = _mapping(path, "top level", data, _TOP_KEYS)
+    top = _mapping(path, "top level", data, _TOP_KEYS, _TOP_OPTIONAL)
     if top["format"] != FORMAT:
         raise InputError(f"{path}: format: expected '{FORMAT}', got {top['format']!r}")
     raw = top["zones"]
@@ -165,7 +223,7 @@ def parse_zones(data: Any, path: str | Path) -> ZoneFile:
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
         raise InputError(f"{path}: zones: name(s) {', '.join(twice)} given twice")
-    nums = {k: _number(path, k, top[k]) for k in _TOP_KEYS if k in RANGES}
+    nums = {k: _number(path, k, top[k]) for k in (*_TOP_KEYS, *_TOP_OPTIONAL) if k in RANGES and k in top}
     return ZoneFile(path=path, zones=zones, **nums)
 
 

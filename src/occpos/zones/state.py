@@ -110,7 +110,7 @@ class ZoneMonitor:
         if self.last_time is not None and time < self.last_time:
             raise ValueError(f"frame {frame}: time {time} s is before the previous frame's {self.last_time} s")
         out = FrameResult(events=self.expire(time))
-        meas = self.rule.measure(people)
+        meas = self.rule.measure(people, time)
         for z in range(len(self.machines)):
             state, reason, held = self._next(z, meas, time)
             if state != self.machines[z].state:
@@ -125,6 +125,9 @@ class ZoneMonitor:
     def _next(self, z: int, meas: Measure, time: float) -> tuple[str, str, bool]:
         """The zone's state after this frame, why, and whether the restart interlock holds it protective."""
         m, raw = self.machines[z], meas.raw[z]
+        if raw == FAULT:                                    # a moving zone without a machine pose
+            m.clear_since = None
+            return FAULT, meas.faults[z], False
         if raw == PROTECTIVE:
             m.clear_since = None
             return PROTECTIVE, _why(self.rule, meas, z), False
@@ -169,7 +172,7 @@ def _why(rule: SeparationRule, meas: Measure, z: int) -> str:
     p = meas.people
     who = f"track {int(p.track_id[w])}{' (coasting)' if bool(p.predicted[w]) else ''}"
     d, dz = float(meas.d[w, z]), float(meas.d[w, z] - rule.z_factor * meas.sigma_d[w, z])
-    s = rule.separation
+    s = float(rule.separation[z])
     where = "inside the zone" if d == 0 else f"d = {d:.3f} m"
     state = meas.raw[z]
     if state == PROTECTIVE:
