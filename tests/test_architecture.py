@@ -17,8 +17,8 @@ BASE = {"atomic", "csvio", "errors", "jsonable", "jsonio", "progress", "yamlio",
 DOMAIN = ["camera", "pose", "estimate", "track", "fuse"]          # each may import those before it
 BESIDE = {                                                       # what the side packages may import
     "sources": set(),
-    "viz": {"camera", "pose", "estimate", "track"},
-    "evaluate": {"camera", "pose", "estimate", "track"},
+    "viz": {"camera", "pose", "estimate", "track", "zones"},       # zones: occpos zones show (issue 14)
+    "evaluate": {"camera", "pose", "estimate", "track", "zones"},  # zones: evaluate --zones (issue 14)
     "simulate": {"camera", "pose"},                               # never the estimator (issue 12)
     "zones": {"camera", "pose", "estimate", "track"},              # safety zones (issue 14): never fuse or app
 }

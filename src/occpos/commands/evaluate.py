@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -68,12 +69,18 @@ def evaluate(
     assign_max: float = typer.Option(1.0, "--assign-distance", callback=number(0, lo_open=True),
                                      help="Automatic still periods: farthest "
                                      "landmark assignment (m)."),
+    zones: Path = typer.Option(None, "--zones", help="With --truth: also compare the zone states of Z.yaml "
+                               "(occpos-zones/1) from the truth and from POSITIONS (needs cov_xx, cov_xy, cov_yy): "
+                               "protective-onset recall, onset delay, false protective per hour, fault time "
+                               "(zones.json). occpos is a monitoring and assistance layer, not a safety-rated "
+                               "device (no PL/SIL)."),
 ) -> None:
     """Accuracy against landmarks (thesis Tables 5.5-5.8) or truth trajectories (MODA, MODP, MOTA, IDF1)."""
     from occpos.atomic import check_output_path
     from occpos.evaluate.io import read_positions_csv
 
     _check_modes(landmarks, truth, visits)
+    zone_file = _zone_file(zones, truth)
     rng = _frame_range(frames)
     outdir = outdir if outdir is not None else positions.with_name(positions.stem + "_eval")
     check_output_path(outdir, folder=True, what="report folder")
@@ -84,6 +91,29 @@ def evaluate(
                             (still_radius, still_min, assign_max))
         return
     _evaluate_trajectory(pos, truth, gate, rng, outdir, meta, not exclude_predicted)
+    if zone_file is not None:
+        _evaluate_zones(positions, truth, zone_file, outdir)
+
+
+def _zone_file(zones: Path | None, truth: Path | None) -> Any:
+    """The --zones file read and checked before any evaluation (None without it); --zones needs --truth."""
+    if zones is None:
+        return None
+    if truth is None:
+        raise usage("needs --truth", "--zones")
+    from occpos.zones.spec import read_zones
+
+    return read_zones(zones)
+
+
+def _evaluate_zones(positions: Path, truth: Path, zf: Any, outdir: Path) -> None:
+    """Zone mode (with --truth): both runs through the zones, per-zone lines and OUTDIR/zones.json."""
+    from occpos.evaluate.zones import evaluate_zones, write_zone_report, zone_lines
+
+    res = evaluate_zones(positions, truth, zf, outdir)
+    for line in zone_lines(res):
+        typer.echo(line)
+    typer.echo(f"wrote {write_zone_report(res, outdir)}, {outdir / 'zones_truth'}, {outdir / 'zones_tracked'}")
 
 
 def _check_modes(landmarks: Path | None, truth: Path | None, visits: Path | None) -> None:
