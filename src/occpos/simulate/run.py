@@ -344,6 +344,8 @@ def _scene_copy(sc: Scene, seed: int) -> dict[str, Any]:
     d.pop("duration", None)
     d["frames"] = sc.n_frames      # what was simulated (after any --frames cut)
     d.setdefault("name", sc.name)
+    if sc.zones is not None:
+        d["zones"] = "zones.yaml"  # written there by occpos.app.simulate_job (occpos.simulate.zones_section)
     return d
 
 

@@ -54,6 +54,9 @@ error naming the file and the dotted key::
                                  #   (detector.convention: yolo | openpose | anatomical keypoint offsets)
     population: {...}            # how people are drawn: ratio spread, slow bias (m, s), statures (m);
                                  #   see occpos.simulate.anthropometry.Population
+    zones: {format: occpos-zones/1, ...}   # optional safety zones (inline, or the path of a zone file,
+                                 #   relative to the scene file): written as zones.yaml next to truth.csv and
+                                 #   checked by occpos.zones.spec (occpos.simulate.zones_section)
 
 The simulated people come from the simulator's own anthropometry (occpos.simulate.anthropometry), never from the
 estimator's body model: keypoint heights r_k H (Drillis & Contini / Winter) with a per-person spread, a slowly
@@ -76,11 +79,12 @@ import numpy as np
 from occpos.camera.model import Camera
 from occpos.errors import InputError
 from occpos.simulate.anthropometry import Population
+from occpos.simulate.zones_section import ZonesSection, zones_section
 
 FORMAT_TAG = "occpos-scene/1"
 
 _SCENE_KEYS = {"format", "name", "fps", "duration", "frames", "seed", "floor_area", "cameras", "landmarks",
-               "people", "occluders", "detector", "population"}
+               "people", "occluders", "detector", "population", "zones"}
 _CAMERA_KEYS = {"file", "name", "image_size", "K", "dist", "rvec", "tvec", "time_offset"}
 _PERSON_KEYS = {"id", "height", "proportion_sigma", "width_scale", "start", "heading", "speed", "stride",
                 "arm_swing", "appear", "leave", "path", "sex", "ratio_spread", "ratios", "bias_sigma"}
@@ -153,6 +157,7 @@ class Scene:
     floor_area: tuple[float, float, float, float] | None = None
     source: Path | None = None
     raw: dict = field(default_factory=dict)
+    zones: ZonesSection | None = None  # the scene's zones section (unchecked here: occpos.app.simulate_job)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -388,7 +393,9 @@ def parse_scene(data: Any, source: str | Path = "<scene>", base: Path | None = N
     return Scene(name=str(d.get("name") or (Path(src).stem if src != "<scene>" else "scene")), fps=fps,
                  n_frames=nf, cameras=cameras, time_offsets=offsets, people=people, occluders=occluders,
                  landmarks=landmarks, detector=dict(det), seed=int(seed), floor_area=fa, population=population,
-                 source=Path(src) if src != "<scene>" else None, raw=dict(d))
+                 source=Path(src) if src != "<scene>" else None, raw=dict(d),
+                 zones=None if d.get("zones") is None else zones_section(
+                     d["zones"], Path(src) if src != "<scene>" else None, base))
 
 
 def load_scene(path: str | Path) -> Scene:
