@@ -8,7 +8,7 @@ log, never as the only protective measure.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import typer
 
@@ -53,6 +53,68 @@ def check(
         typer.echo(f"zone {name}: {parts or 'one frame only'}")
     typer.echo(f"{summary.frames} frames, {summary.events} events; wrote {outdir / EVENTS}, {outdir / STATES}")
     typer.echo(DISCLAIMER)
+
+
+@zones_app.command("show", help=f"""Draw the zones of Z.yaml on a floor map in metres (OUT.png): each hazard
+polygon, its protective distance (the curve at S around it) and warning distance (at S + warning_margin), and
+each camera's floor coverage (footprint; warning-curve points no camera sees are marked). With --image (one per
+--camera, in order) also OUT_<camera>.png: the same curves projected onto that camera's frame.
+
+A moving zone is drawn placed by its pose file at --time (default: the file's first time). The curves are for
+a person of zero uncertainty; the decision moves them out by Z = Phi^-1(confidence) sigma_d per person.
+
+{DISCLAIMER}""")
+def show(
+    zones: Path = typer.Argument(..., metavar="Z.yaml", help="Zone file (format: occpos-zones/1)."),
+    cameras: list[Path] = typer.Option(..., "--camera", help="Camera file (occpos camera YAML); repeat for more."),
+    images: list[Path] = typer.Option([], "--image", help="A frame of the camera given at the same position "
+                                      "(PNG/JPEG of the camera's image size); repeat."),
+    out: Path = typer.Option(..., "-o", "--output", help="Floor map PNG; camera views go beside it."),
+    time: float = typer.Option(None, "--time", help="Frame time (s) at which moving zones are placed."),
+) -> None:
+    from occpos.atomic import check_output_path
+    from occpos.camera.model import Camera
+    from occpos.viz.floor_map import write_png
+    from occpos.viz.zones_view import draw_on_frame, render_zone_map, zone_curves
+    from occpos.zones.spec import read_zones
+
+    if len(images) > len(cameras):
+        from occpos.commands import usage
+
+        raise usage(f"got {len(images)} images for {len(cameras)} cameras (one --image per --camera, in order)",
+                    "--image")
+    zf = read_zones(zones)
+    cams = [Camera.load(c) for c in cameras]
+    check_output_path(out, what="floor map PNG")
+    curves = zone_curves(zf, cams, time)
+    title = f"{zones.name}: occpos is a monitoring aid, not a safety-rated device (no PL/SIL)"
+    written = [write_png(out, render_zone_map(zf, cams, curves, title=title))]
+    for cam, image in zip(cams, images, strict=False):
+        frame = _read_frame(image, cam)
+        written.append(write_png(out.with_name(f"{out.stem}_{cam.name}.png"), draw_on_frame(frame, cam, curves)))
+    _echo_separation(zf)
+    for zone, c, s_z in zip(zf.zones, curves, zf.separations, strict=True):
+        typer.echo(f"zone {zone.name}: protective distance S = {s_z:.3f} m, warning to {s_z + zone.warning_margin:.3f}"
+                   f" m; {100 * c.seen_share:.0f} % of the warning curve seen by a camera"
+                   f"{'; ' + c.note if c.note else ''}")
+    typer.echo("wrote " + ", ".join(str(w) for w in written))
+    typer.echo(DISCLAIMER)
+
+
+def _read_frame(path: Path, cam: Any) -> Any:
+    """An image file of the camera's size -> (H, W, 3) BGR; InputError naming the file otherwise."""
+    import cv2
+
+    from occpos.errors import InputError
+
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR) if path.is_file() else None
+    if img is None:
+        raise InputError(f"{path}: cannot read as an image (PNG or JPEG expected)")
+    w, h = cam.image_size
+    if img.shape[:2] != (h, w):
+        raise InputError(f"{path}: expected {w} x {h} px (the image size of camera {cam.name}), got "
+                         f"{img.shape[1]} x {img.shape[0]} px")
+    return img
 
 
 def _echo_separation(zf: ZoneFile) -> None:
