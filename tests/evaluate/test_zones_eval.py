@@ -108,3 +108,13 @@ def test_zones_needs_truth_and_a_bad_zone_file_exits_3_before_any_report(tmp_pat
     out = tmp_path / "eval"
     assert main(["evaluate", str(pos), "--truth", str(truth), "--zones", str(z), "-o", str(out)]) == 3
     assert "confidence: expected a number in (0.5, 1)" in capsys.readouterr().err and not out.exists()
+
+
+def test_a_new_tracked_onset_inside_the_tail_is_a_false_trip(tmp_path):
+    # truth protective 10-24 (tail (2.4, 2.9] s); tracked protective 12-26, clear at 27, near again at 28 (in the
+    # tail, no truth cause): protective 28-33 (restart_delay 0.5 s after 2.9 s) -> 1 trip, false 30-33 = 0.4 s
+    tracked = walk(range(12, 22))
+    tracked[28] = NEAR
+    pos, truth = write(tmp_path, walk(range(10, 20)), tracked)
+    m = evaluate_zones(pos, truth, read_zones(zone_file(tmp_path)))["zones"]["press"]
+    assert m["false_trips"] == 1 and m["false_protective_s"] == pytest.approx(0.4)

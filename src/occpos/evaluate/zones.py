@@ -16,7 +16,8 @@ Per zone, with ``dt`` the time from a frame to the next (the last frame: the med
 * **false protective**: time (s) the tracked zone is protective or fault while the truth zone is clear or
   warning, outside the ``restart_delay`` tail after each truth protective episode (where the tracked interlock,
   started a little later, still runs); per hour of the evaluated time. **False trips**: tracked protective/fault
-  episodes that start outside such a tail and overlap no truth protective frame; per hour.
+  episodes (not the start-up one) that overlap no truth protective/fault frame; per hour. (A tracked episode that
+  starts inside a tail without truth cause is a false trip; its time inside the tail is not false time.)
 * **time in fault** (s) of the tracked zone (and of the truth zone, e.g. a moving zone without a machine pose).
 
 occpos is a monitoring and assistance layer, not a safety-rated device: no PL/SIL.
@@ -129,7 +130,7 @@ def zone_metrics(truth: np.ndarray, tracked: np.ndarray, grid: Grid, restart_del
     for _, b in _runs(t_stop):
         tail |= (times > times[b]) & (times <= times[b] + restart_delay + 1e-9)
     false = stop & ~t_stop & ~tail
-    trips = [(a, b) for a, b in _runs(stop) if a > 0 and not tail[a] and not t_stop[a:b + 1].any()]
+    trips = [(a, b) for a, b in _runs(stop) if a > 0 and not t_stop[a:b + 1].any()]
     hours = float(dt.sum()) / 3600.0
     delays = [o["delay"] for o in onsets if o["matched"]]
     n_match = sum(o["matched"] for o in onsets)
