@@ -26,10 +26,12 @@ zones_app = typer.Typer(help="Safety zones in floor metres (ISO 13855 S = K * T 
 (one line per state change) and OUTDIR/zone_states.csv (one row per zone per frame).
 
 Per frame and zone: d = distance to the polygon (m, 0 inside), sigma_d = sqrt(u^T Sigma u) along the direction u
-to the nearest polygon point, Z = Phi^-1(confidence) sigma_d, S = K (response_time + stop_time) + C. Protective if
+to the nearest polygon point, Z = Phi^-1(confidence) sigma_d, S = K (response_time + stop_time) + C (ISO 13855;
+with machine_speed the ISO/TS 15066 S_p adds v_r response_time + the stopping distance + Z_r). Protective if
 d - Z <= S for any person, warning if <= S + warning_margin, else clear; coasting rows count. Once protective (or
 in fault) a zone stays protective until d - Z > S has held restart_delay s; a gap without rows longer than
-max_age s is a fault. POSITIONS.csv needs cov_xx, cov_xy, cov_yy (m^2; 0 for exact truth positions).
+max_age s is a fault. POSITIONS.csv needs cov_xx, cov_xy, cov_yy (m^2; 0 for exact truth positions). A moving
+zone (moving: {{file: pose.csv}}) is placed by the machine pose at each frame time; without one it is fault.
 
 {DISCLAIMER}""")
 def check(
