@@ -23,7 +23,9 @@ from __future__ import annotations
 import json
 import math
 import threading
+from bisect import bisect_right
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -59,24 +61,22 @@ class PoseSource(Protocol):
         ...
 
 
-def wrap(angle: np.ndarray | float) -> Any:
-    """Angles (rad) -> the same directions in [-pi, pi)."""
-    return (np.asarray(angle) + math.pi) % (2.0 * math.pi) - math.pi
+def wrap(angle: float) -> float:
+    """An angle (rad) -> the same direction in [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def interpolate(times: np.ndarray, poses: np.ndarray, t: float) -> np.ndarray:
+def interpolate(times: Sequence[float], poses: Sequence[Any], t: float) -> np.ndarray:
     """(N,) s increasing, (N, 3) poses [x m, y m, heading rad], t in [times[0], times[-1]] -> (3,) pose; x, y
-    linear, heading on the circle (the shorter way round), returned in [-pi, pi)."""
-    k = int(np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 1))
-    if k == len(times) - 1:
-        out = poses[k].copy()
-    else:
+    linear, heading on the circle (the shorter way round), returned in [-pi, pi). Scalar arithmetic: one frame
+    needs one lookup per moving zone, where NumPy's per-call overhead would dominate."""
+    k = min(max(bisect_right(times, t) - 1, 0), len(times) - 1)
+    x, y, h = (float(v) for v in poses[k])
+    if k < len(times) - 1:
         a = (t - times[k]) / (times[k + 1] - times[k])
-        step = poses[k + 1] - poses[k]
-        step[2] = wrap(step[2])
-        out = poses[k] + a * step
-    out[2] = wrap(out[2])
-    return out
+        x1, y1, h1 = (float(v) for v in poses[k + 1])
+        x, y, h = x + a * (x1 - x), y + a * (y1 - y), h + a * wrap(h1 - h)
+    return np.array([x, y, (h + math.pi) % (2.0 * math.pi) - math.pi])
 
 
 class PoseTrack:
@@ -84,12 +84,13 @@ class PoseTrack:
 
     def __init__(self, path: Path, times: np.ndarray, poses: np.ndarray) -> None:
         self.path, self.times, self.poses = path, times, poses
+        self._times, self._poses = times.tolist(), poses.tolist()   # for the per-frame scalar lookup
 
     def pose_at(self, t: float) -> tuple[np.ndarray | None, str]:
         t0, t1 = float(self.times[0]), float(self.times[-1])
         if not t0 - 1e-9 <= t <= t1 + 1e-9:
             return None, f"{REASON}: frame time {t:.3f} s outside {self.path.name}'s [{t0:.3f}, {t1:.3f}] s"
-        return interpolate(self.times, self.poses, min(max(t, t0), t1)), ""
+        return interpolate(self._times, self._poses, min(max(t, t0), t1)), ""
 
 
 def read_pose_track(path: str | Path) -> PoseTrack:
@@ -193,8 +194,7 @@ class TopicPoses:
             return None, f"{REASON}: stale, newest pose {t - newest:.3f} s old > max_age = {self.max_age:g} s"
         if t < poses[0][0]:
             return None, f"{REASON}: frame time {t:.3f} s before the oldest buffered pose {poses[0][0]:.3f} s"
-        times = np.array([p[0] for p in poses])
-        return interpolate(times, np.array([p[1] for p in poses]), min(t, newest)), ""
+        return interpolate([p[0] for p in poses], [p[1] for p in poses], min(t, newest)), ""
 
     def start(self) -> TopicPoses:
         """Connect and subscribe in paho's background thread (reconnects by itself); returns self."""
