@@ -192,3 +192,27 @@ def test_a_real_broker_delivers_poses_to_the_moving_zone(tmp_path, broker):
         assert src.rejected == 1
     finally:
         src.stop()
+
+
+def test_after_a_pose_fault_the_zone_goes_through_the_restart_interlock(tmp_path):
+    """Topic zone, max_age 0.5 s, restart_delay 0.5 s: no pose -> fault; poses again -> protective (interlock)
+    until clear has held 0.5 s; a stale topic -> fault again."""
+    from occpos.zones.state import ZoneMonitor
+
+    zf = read_zones(_moving_zones(tmp_path, "{topic: 'mqtt://127.0.0.1:1/m/pose'}", restart_delay=0.5))
+    monitor = ZoneMonitor(zf)
+    src = monitor.rule.moving[0]
+    src.stop()                                                    # no broker here: payloads are fed directly
+    far = People(np.array([1]), np.array([[30.0, 0.0]]), np.zeros((1, 2, 2)), np.zeros(1, bool))
+    first = monitor.step(0, 10.0, far)
+    assert first.decisions[0].state == "fault" and first.events == []   # it starts in fault: no change
+    assert monitor.rule.measure(far, 10.0).faults[0].startswith("machine pose: nothing received")
+    states = []
+    for k in range(1, 8):
+        t = 10.0 + 0.1 * k
+        src.on_payload(json.dumps({"time": t - 0.05, "x": 0.0, "y": 0.0, "heading": 0.0}).encode())
+        states.append(monitor.step(k, t, far).decisions[0].state)
+    assert states == ["protective"] * 5 + ["clear"] * 2             # clear from 10.1 s, held 0.5 s at 10.6 s
+    assert monitor.step(8, 10.9, far).decisions[0].state == "clear"   # newest pose 10.65 s: held
+    stale = monitor.step(9, 11.2, far)                               # 0.55 s after it > max_age
+    assert stale.decisions[0].state == "fault" and stale.events[-1].reason.startswith("machine pose: stale")

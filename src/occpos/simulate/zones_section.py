@@ -4,6 +4,9 @@ The simulator keeps the section opaque (simulate may not import the zone layer, 
 resolves a path (relative to the scene file) and reads the YAML. The application layer
 (:mod:`occpos.app.simulate_job`) checks it with :func:`occpos.zones.spec.parse_zones` and writes it next to
 truth.csv as ``zones.yaml``, so that ``occpos evaluate --truth truth.csv --zones zones.yaml`` finds it.
+
+occpos is a monitoring and assistance layer, not a safety-rated device (no PL/SIL); simulated zone results are
+no validation of a safety function.
 """
 
 from __future__ import annotations

@@ -7,9 +7,11 @@ the only thing that stops a hazardous motion.
 Modules (one job each):
 
 * :mod:`occpos.zones.spec`: the zone file ``format: occpos-zones/1`` (reader, range checks, one-line errors).
+* :mod:`occpos.zones.motion`: moving zones: the machine pose by time (pose CSV or MQTT topic) and placement.
 * :mod:`occpos.zones.geometry`: distance from people to the zone polygons and the unit vector toward the nearest
   polygon point, vectorised over people x zones x edges.
-* :mod:`occpos.zones.decision`: the separation rule of one frame (d, sigma_d, Z, S = K * T + C, margins).
+* :mod:`occpos.zones.decision`: the separation rule of one frame (d, sigma_d, Z, S = K * T + C or the ISO/TS 15066
+  S_p, margins).
 * :mod:`occpos.zones.state`: the per-zone state machine (restart interlock, fault after ``max_age``) and events.
 * :mod:`occpos.zones.output`: ``events.jsonl`` and ``zone_states.csv``, flushed per frame.
 * :mod:`occpos.zones.replay`: ``occpos zones check``: a positions file replayed through the monitor.
