@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from occpos.cli import main
-from occpos.viz.zones_view import ZONE_BGR, densify, offset_curve, seen_by_any, zone_curves
+from occpos.viz.zones_view import COVERAGE_BGR, ZONE_BGR, densify, offset_curve, seen_by_any, zone_curves
 from occpos.zones.geometry import PolygonSet, nearest
 from occpos.zones.spec import read_zones
 from testkit import look_at_camera
@@ -89,3 +89,18 @@ def test_a_moving_zone_is_drawn_at_its_pose(tmp_path):
     assert c.polygon == pytest.approx(np.array(SQUARE) + [0.5, 0.0]) and "t = 5 s" in c.note
     assert main(["zones", "show", str(zones), "--camera", str(tmp_path / "cam.yaml"), "-o",
                  str(tmp_path / "m.png"), "--time", "5"]) == 0
+
+
+def test_a_second_camera_footprint_is_drawn_on_the_first_cameras_frame(tmp_path):
+    zones, cam, frame = files(tmp_path)
+    other = look_at_camera([8.0, 0.0, 4.0], [2.5, 0.0, 0.0], K=np.array([[500.0, 0, 319.5], [0, 500.0, 239.5],
+                                                                          [0, 0, 1]]), size=(640, 480), name="b")
+    other.save(tmp_path / "b.yaml")
+    out = tmp_path / "two.png"
+    assert main(["zones", "show", str(zones), "--camera", str(tmp_path / "cam.yaml"), "--camera",
+                 str(tmp_path / "b.yaml"), "--image", str(frame), "-o", str(out)]) == 0
+    view = cv2.imread(str(tmp_path / "two_cam.png")).astype(int)
+    blue = np.abs(view - np.array(COVERAGE_BGR)).sum(axis=2) < 60
+    assert blue.sum() > 100                                # camera b's footprint, as camera cam sees it
+    alone = cv2.imread(str(tmp_path / "two.png"))
+    assert alone is not None and not (tmp_path / "two_b.png").exists()   # no --image for b: no view of b

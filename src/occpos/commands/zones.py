@@ -60,7 +60,8 @@ def check(
 @zones_app.command("show", help=f"""Draw the zones of Z.yaml on a floor map in metres (OUT.png): each hazard
 polygon, its protective distance (the curve at S around it) and warning distance (at S + warning_margin), and
 each camera's floor coverage (footprint; warning-curve points no camera sees are marked). With --image (one per
---camera, in order) also OUT_<camera>.png: the same curves projected onto that camera's frame.
+--camera, in order) also OUT_<camera>.png: the same curves projected onto that camera's frame, with the other
+cameras' floor footprints.
 
 A moving zone is drawn placed by its pose file at --time (default: the file's first time). The curves are for
 a person of zero uncertainty; the decision moves them out by Z = Phi^-1(confidence) sigma_d per person.
@@ -93,7 +94,8 @@ def show(
     written = [write_png(out, render_zone_map(zf, cams, curves, title=title))]
     for cam, image in zip(cams, images, strict=False):
         frame = _read_frame(image, cam)
-        written.append(write_png(out.with_name(f"{out.stem}_{cam.name}.png"), draw_on_frame(frame, cam, curves)))
+        view = draw_on_frame(frame, cam, curves, [c for c in cams if c is not cam])
+        written.append(write_png(out.with_name(f"{out.stem}_{cam.name}.png"), view))
     _echo_separation(zf)
     for zone, c, s_z in zip(zf.zones, curves, zf.separations, strict=True):
         typer.echo(f"zone {zone.name}: protective distance S = {s_z:.3f} m, warning to {s_z + zone.warning_margin:.3f}"

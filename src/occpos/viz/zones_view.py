@@ -7,7 +7,7 @@ floor map in metres and projected onto camera frames (OpenCV drawing; shapely fo
   person of zero uncertainty; the decision moves them out by Z = Phi^-1(confidence) sigma_d per person.
 * **Coverage**: each camera's floor footprint (the image border back-projected to z = 0), and per zone the share of
   its warning curve that no camera sees (a point is seen when it projects inside the image, in front of the
-  camera); unseen points are marked on the map.
+  camera); unseen points are marked on the map. On a camera frame, the other cameras' footprints are drawn.
 * A moving zone is drawn placed by its machine pose at ``time`` (default: the pose file's first time), with the
   machine's path; a topic zone (no pose offline) in the machine's frame at the origin.
 
@@ -23,7 +23,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from occpos.viz.floor_map import MapFrame, draw_cameras, draw_footprints, draw_grid, map_frame
+from occpos.viz.floor_map import MapFrame, draw_cameras, draw_footprints, draw_grid, map_frame, view_footprint
 from occpos.zones.motion import place
 from occpos.zones.spec import ZoneFile
 
@@ -31,6 +31,7 @@ ZONE_BGR = (0, 200, 255)        # the hazard polygon: amber
 PROTECTIVE_BGR = (0, 0, 220)    # the protective distance S: red
 WARNING_BGR = (0, 140, 255)     # the warning distance S + warning_margin: orange
 UNSEEN_BGR = (200, 0, 200)      # warning-curve points no camera sees: magenta
+COVERAGE_BGR = (255, 160, 60)   # another camera's floor footprint on a camera frame: blue
 EDGE_SAMPLES = 24               # points per polygon edge when projected (lens distortion bends straight lines)
 _LEGEND_PX = 54                 # strip under the map for the axis title and the legend
 
@@ -141,14 +142,26 @@ def render_zone_map(zf: ZoneFile, cameras: Sequence[Any], curves: Sequence[ZoneC
     return img
 
 
-def draw_on_frame(image: np.ndarray, camera: Any, curves: Sequence[ZoneCurves]) -> np.ndarray:
+def draw_on_frame(image: np.ndarray, camera: Any, curves: Sequence[ZoneCurves],
+                  others: Sequence[Any] = ()) -> np.ndarray:
     """A copy of the camera's frame with each zone's polygon, protective and warning curves projected (z = 0;
-    edges sampled so lens distortion bends them as it bends the floor)."""
+    edges sampled so lens distortion bends them as it bends the floor), and the floor footprints of the ``others``
+    cameras (their coverage as this camera sees it, blue)."""
     img = image.copy()
+    for cam in others:
+        _floor_polyline(img, camera, densify(view_footprint(cam, max_range=30.0), 4), COVERAGE_BGR)
     for c in curves:
         for curve, colour in ((c.warning, WARNING_BGR), (c.protective, PROTECTIVE_BGR), (c.polygon, ZONE_BGR)):
-            uv = camera.project(np.c_[densify(curve), np.zeros(len(curve) * EDGE_SAMPLES)])
-            good = np.all(np.isfinite(uv), axis=1)
-            if good.sum() >= 2:
-                cv2.polylines(img, [np.round(uv[good]).astype(np.int32)], bool(good.all()), colour, 2, cv2.LINE_AA)
+            _floor_polyline(img, camera, densify(curve), colour)
     return img
+
+
+def _floor_polyline(img: np.ndarray, camera: Any, xy: np.ndarray, colour: tuple[int, int, int]) -> None:
+    """(N, 2) floor points m (a closed curve) projected and drawn; points behind the camera are left out (the
+    curve is then open) and far-off pixels clipped to +-10 image sizes before the int32 cast."""
+    uv = camera.project(np.c_[xy, np.zeros(len(xy))])
+    good = np.all(np.isfinite(uv), axis=1)
+    if good.sum() >= 2:
+        lim = 10.0 * max(camera.image_size)
+        px = np.round(np.clip(uv[good], -lim, lim)).astype(np.int32)
+        cv2.polylines(img, [px], bool(good.all()), colour, 2, cv2.LINE_AA)
