@@ -197,7 +197,7 @@ class ZoneLive:
         zones = tuple(ZoneStatus(n, self._states[z] if n in self._active else INACTIVE, self._margins[z][0],
                                  self._margins[z][1], self._reasons[z], self._frame)
                       for z, n in enumerate(self.names))
-        return ZoneView(self._seq, now, zones, float(self.monitor.rule.separation), tuple(self._active))
+        return ZoneView(self._seq, now, zones, float(np.max(self.monitor.rule.separation)), tuple(self._active))
 
     def snapshot(self) -> tuple[ZoneView, FrameResult | None, list[ZoneEvent]]:
         """(the latest view, the latest frame's result, the recent events oldest first), read under the lock."""
@@ -205,9 +205,9 @@ class ZoneLive:
             return self.view, self.last, list(self.recent_events)
 
     # ------------------------------------------------------------------ separation and coverage
-    def _separation(self, response_time: float) -> float:
-        zf = self.zone_file
-        return zf.approach_speed * (response_time + zf.stop_time) + zf.intrusion
+    def _separation(self, response_time: float) -> np.ndarray:
+        """(Zn,) S per zone (m, ISO 13855 / ISO/TS 15066) with the response time ``response_time`` s."""
+        return self.zone_file.separations_for(response_time)
 
     def live_response_time(self) -> float:
         """T_r (s): max(response_time, measured latency p99) once enough latencies were measured."""
@@ -218,27 +218,33 @@ class ZoneLive:
         return rt if p99 is None else max(rt, p99)
 
     def separation_in_use(self) -> float:
-        """S (m) the zones are decided with now (the live response time's)."""
+        """The largest S (m) over the zones decided with now (the live response time's); per zone:
+        :meth:`separations_in_use`."""
         with self.lock:
-            return float(self.monitor.rule.separation)
+            return float(np.max(self.monitor.rule.separation))
+
+    def separations_in_use(self) -> list[float]:
+        """S (m) per zone, in the zone file's order, decided with now."""
+        with self.lock:
+            return [float(v) for v in np.atleast_1d(self.monitor.rule.separation)]
 
     def _update_separation(self, now: float) -> None:
         if now - self._s_updated < SEPARATION_EVERY:
             return
         self._s_updated = now
         s = self._separation(self.live_response_time())
-        if s != self.monitor.rule.separation:
+        if not np.array_equal(s, self.monitor.rule.separation):
             self.monitor.rule.separation = s
             self._check_coverage(s)
 
-    def _check_coverage(self, separation: float) -> None:
+    def _check_coverage(self, separation: np.ndarray) -> None:
         """(Re)sample the bands when S + warning_margin grows past the sampled reach (once at start)."""
         if not self.cameras:
             if self.coverage is None and self._reach == 0.0:
                 log.warning("zones: no camera calibrations given: the coverage check is not made")
                 self._reach = np.inf
             return
-        reach = [separation + z.warning_margin for z in self.zone_file.zones]
+        reach = [float(s) + z.warning_margin for s, z in zip(separation, self.zone_file.zones, strict=True)]
         if self.coverage is not None and max(reach) <= self._reach:
             return
         self._reach = max(reach) * 1.25                                  # head room for a growing S
@@ -249,10 +255,10 @@ class ZoneLive:
         """zone index -> 'coverage: ...' for the zones whose band within S + warning_margin has blind samples."""
         if not self.coverage:
             return {}
-        s = float(self.monitor.rule.separation)
+        s = np.atleast_1d(self.monitor.rule.separation)
         out = {}
         for z, cov in enumerate(self.coverage):
-            reach = s + self.zone_file.zones[z].warning_margin
+            reach = float(s[z]) + self.zone_file.zones[z].warning_margin
             share, where = cov.blind(reach)
             if share > 0 and where is not None:
                 out[z] = (f"coverage: {100 * share:.1f} % of the floor within S + warning_margin = {reach:.2f} m "

@@ -103,6 +103,8 @@ class WebConsumer:
         sc["video"] = sorted(self.feeds)  # the cameras /video/CAMERA streams (those the job has frames of)
         if self.zones is not None and getattr(self.zones, "zone_file", None) is not None:
             sc["separation"] = round(float(self.zones.separation_in_use()), 4)
+            if hasattr(self.zones, "separations_in_use"):  # per zone (ISO/TS 15066 machine terms differ)
+                sc["separations"] = [round(v, 4) for v in self.zones.separations_in_use()]
         return sc
 
     def events(self) -> list[dict[str, Any]]:

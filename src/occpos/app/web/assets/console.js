@@ -87,10 +87,11 @@ function drawCameras(ctx, v, cams) {
   }
 }
 
-function drawZones(ctx, v, zones, states, S) {
+function drawZones(ctx, v, zones, states, S0, perZone) {
   const byName = new Map((states || []).map((z) => [z.name, z]));
   ctx.lineJoin = "round";
-  for (const z of zones) {
+  zones.forEach((z, i) => {
+    const S = perZone && perZone[i] != null ? perZone[i] : S0;  // S per zone where the scene gives it
     const st = byName.get(z.name), c = stateRgb(st ? st.state : "fault");
     // the outer edge of a stroke of width 2 d (round joins) is the polygon grown by d: the bands S + margin, S
     pathOf(ctx, v, z.polygon, true);
@@ -102,7 +103,7 @@ function drawZones(ctx, v, zones, states, S) {
     const cy = z.polygon.reduce((a, p) => a + p[1], 0) / z.polygon.length;
     ctx.fillStyle = "#000"; ctx.font = "bold 12px sans-serif"; ctx.textAlign = "center";
     ctx.textBaseline = "middle"; ctx.fillText(z.name, v.px(cx), v.py(cy));
-  }
+  });
 }
 
 function ellipse(cov) {
@@ -173,7 +174,7 @@ function draw() {
   ctx.clip();
   drawCameras(ctx, v, sc.cameras);
   const st = occpos.state;
-  drawZones(ctx, v, sc.zones, st && st.zones, sc.separation);
+  drawZones(ctx, v, sc.zones, st && st.zones, sc.separation, sc.separations);
   if (st) drawPeople(ctx, v, st.people);
   ctx.restore();
   occpos.drawn = st;
