@@ -119,3 +119,45 @@ def test_queue_of_a_camera_far_ahead_is_bounded():
         sync.push(msg("b", k, 3600.0 + k / 10))
     assert len(sync.queues["b"]) == MAX_QUEUE
     assert sync.stats.total("overflow") == 50
+
+
+def test_restarted_node_is_a_new_session_not_duplicates():
+    # a node restarts: frame numbers begin again at 0 while capture times go on (failed at 507f052: the first
+    # 10 frames of the restarted node were dropped as duplicates)
+    sync = TimeSync(eps=0.05)
+    for k in range(10):
+        assert sync.push(msg("a", k, k / 10))
+    for k in range(10):
+        assert sync.push(msg("a", k, 5.0 + k / 10)), k
+    assert sync.stats.total("duplicate") == 0
+    assert sync.stats.restarts == {"a": 1}
+    assert [m.messages[0].time for m in sync.drain()] == pytest.approx(
+        [k / 10 for k in range(10)] + [5.0 + k / 10 for k in range(10)])
+    assert sync.stats.to_dict()["restarts"] == {"a": 1}
+
+
+def test_replays_and_redeliveries_across_a_restart_are_still_duplicates():
+    sync = TimeSync(eps=0.05)  # no step: nothing is 'late', only the duplicate rule can drop
+    for k in range(5):
+        sync.push(msg("a", k, k / 10))
+    sync.push(msg("a", 0, 9.0))                  # restart
+    sync.push(msg("a", 1, 9.1))
+    assert not sync.push(msg("a", 0, 9.0))       # QoS 1 redelivery of the restart's first message
+    assert not sync.push(msg("a", 3, 0.3))       # replay of a previous session's message
+    assert not sync.push(msg("a", 1, 9.1))       # replay of the current session's
+    assert not sync.push(msg("a", 4, 0.4))
+    assert sync.stats.duplicate == {"a": 4}
+    assert sync.stats.restarts == {"a": 1}
+    assert sync.push(msg("a", 2, 9.2))           # the restarted node goes on
+    sync.push(msg("a", 0, 20.0))                 # a second restart
+    assert sync.stats.restarts == {"a": 2}
+    assert sync.pending() == 5 + 3 + 1
+
+
+def test_out_of_order_frames_are_not_restarts():
+    sync = TimeSync(eps=0.05)
+    for k, t in [(0, 0.0), (2, 0.2), (1, 0.1), (3, 0.3)]:  # frame 1 late: its time is behind the newest
+        assert sync.push(msg("a", k, t))
+    assert sync.stats.restarts == {}
+    assert sync.stats.total("out_of_order") == 1
+    assert sync.stats.total("duplicate") == 0

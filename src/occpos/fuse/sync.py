@@ -1,7 +1,8 @@
 """Time alignment of camera messages: the two-level synchronisation of seed 000, Algorithm 1.
 
 Level 1: one queue per camera, kept ordered by capture time (late / out-of-order arrivals are inserted in
-order, duplicates of a (camera, frame) already seen are dropped and counted). Level 2 (:meth:`TimeSync.step`):
+order, duplicates of a (camera, frame) already seen are dropped and counted; a node restart is detected, see
+below). Level 2 (:meth:`TimeSync.step`):
 a window ``[t_global - eps, t_global + eps]`` takes at most one message per queue (the oldest inside the window),
 deletes older ones as obsolete (counted), leaves newer ones queued, and moves the reference to
 ``t_global = max(taken times ∪ {t_global}) + eps`` (Algorithm 1, rows 7-20). ``eps`` is half a frame period
@@ -21,12 +22,20 @@ step as soon as every live camera has a message in or past the window, i.e. noth
 arrive on an ordered stream; the aggregator adds a wall-clock latency bound). Both policies are measured in
 ``benchmarks/bench_sync.py``. An empty window is skipped by jumping ``t_global`` to the oldest queued message
 (equivalent to the seed's repeated empty iterations, minus the empty macro-messages).
+
+**Node restarts.** A restarted edge node numbers its frames from 0 again, so frame numbers alone would drop its
+first frames as duplicates. A message whose frame number is not above the camera's newest message's (the one
+with the latest capture time) while its capture time is later than that message's starts a new *session* of
+the camera (counted in ``restarts``): the frames remembered for duplicate detection start afresh, the previous
+session's are kept aside. A true duplicate or replay repeats an old capture time, which is never later than
+the camera's newest, so it is still dropped: as a ``duplicate`` when its frame is remembered in the current
+session, or in the previous one with a capture time before the restart; otherwise the usual rules apply (older
+than the window: ``late``). The rule needs no extra message field (occpos-estimates/1 nodes of any version).
 """
 
 from __future__ import annotations
 
 import bisect
-from collections import deque
 from dataclasses import dataclass, field
 
 from occpos.fuse.messages import CameraMessage
@@ -47,6 +56,7 @@ class SyncStats:
     duplicate: dict[str, int] = field(default_factory=dict)  # (camera, frame) seen before
     out_of_order: dict[str, int] = field(default_factory=dict)  # arrived before an older message of its camera
     overflow: dict[str, int] = field(default_factory=dict)   # dropped because the camera's queue was full
+    restarts: dict[str, int] = field(default_factory=dict)   # node restarts (frame numbers began again)
     macro: int = 0
     empty_skipped: int = 0
 
@@ -65,8 +75,36 @@ class SyncStats:
     def to_dict(self) -> dict:
         return {"pushed": self.pushed, "used": self.used, "obsolete": self.obsolete, "late": self.late,
                 "duplicate": self.duplicate, "out_of_order": self.out_of_order, "overflow": self.overflow,
-                "macro_messages": self.macro,
+                "restarts": self.restarts, "macro_messages": self.macro,
                 "empty_windows_skipped": self.empty_skipped, "discarded_fraction": self.discarded_fraction()}
+
+
+class _Seen:
+    """Duplicate detection of one camera: frame -> capture time (s) of the current session (the last
+    ``_SEEN_FRAMES`` frames), the previous session's, and the newest message's (time, frame)."""
+
+    __slots__ = ("frames", "previous", "restart_time", "newest")
+
+    def __init__(self) -> None:
+        self.frames: dict[int, float] = {}
+        self.previous: dict[int, float] = {}
+        self.restart_time = float("-inf")  # capture time of the current session's first message
+        self.newest: tuple[float, int] | None = None
+
+    def check(self, frame: int, t: float) -> str:
+        """'new', 'restart' (a new session begins with this message) or 'duplicate'; remembers a kept one."""
+        verdict = "new"
+        if self.newest is not None and t > self.newest[0] and frame <= self.newest[1]:
+            self.previous, self.frames, self.restart_time = self.frames, {}, t
+            verdict = "restart"
+        elif frame in self.frames or (t < self.restart_time and frame in self.previous):
+            return "duplicate"
+        self.frames[frame] = t
+        if len(self.frames) > _SEEN_FRAMES:
+            del self.frames[next(iter(self.frames))]  # dicts keep insertion order: the oldest remembered
+        if self.newest is None or t > self.newest[0]:
+            self.newest = (t, frame)
+        return verdict
 
 
 @dataclass
@@ -104,24 +142,23 @@ class TimeSync:
         self.reference = reference
         self.t_global = t_global
         self.queues: dict[str, list[tuple[float, int, CameraMessage]]] = {}
-        self._seen: dict[str, tuple[set[int], deque[int]]] = {}
+        self._seen: dict[str, _Seen] = {}
         self._newest: dict[str, float] = {}
         self.stats = SyncStats()
         self._index = 0
 
     # ---------------------------------------------------------------- level 1
     def push(self, msg: CameraMessage) -> bool:
-        """Queue a message in time order; False when dropped (duplicate, or older than the current window)."""
+        """Queue a message in time order; False when dropped (duplicate, or older than the current window).
+        A node restart (module docstring) is counted and its frames kept."""
         cam = msg.camera
         q = self.queues.setdefault(cam, [])
-        seen, order = self._seen.setdefault(cam, (set(), deque()))
-        if msg.frame in seen:
+        verdict = self._seen.setdefault(cam, _Seen()).check(msg.frame, msg.time)
+        if verdict == "duplicate":
             self.stats.add("duplicate", cam)
             return False
-        seen.add(msg.frame)
-        order.append(msg.frame)
-        if len(order) > _SEEN_FRAMES:
-            seen.discard(order.popleft())
+        if verdict == "restart":
+            self.stats.add("restarts", cam)
         self.stats.add("pushed", cam)
         if self.t_global is not None and msg.time < self.t_global - self.eps:
             self.stats.add("late", cam)
