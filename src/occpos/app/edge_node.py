@@ -9,6 +9,7 @@ a bad network for tests and benchmarks (a seeded RNG: reproducible).
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import logging
 import time
@@ -24,7 +25,7 @@ from occpos.errors import SourceError
 from occpos.estimate.body import BodyModel, default_convention
 from occpos.fuse.messages import CameraMessage, encode_estimates
 from occpos.fuse.mqtt import EstimatePublisher
-from occpos.pose.keypoints import iter_keypoints
+from occpos.pose.keypoints import FrameKeypoints, iter_keypoints
 from occpos.track.stage import CameraStage
 
 log = logging.getLogger("occpos.node")
@@ -45,6 +46,28 @@ def camera_messages(camera: Camera, keypoints: str | Path, body: BodyModel | Non
     stage = camera_stage(camera, body, cfg, keypoints)
     for fk in iter_keypoints(keypoints):
         yield CameraMessage(camera.name, fk.frame, fk.time, stage.process(fk).estimates)
+
+
+def looped(keypoints: str | Path, passes: int = 1) -> Iterator[FrameKeypoints]:
+    """The file's frames ``passes`` times (0 = endlessly; streamed, the file is read again per pass). Each pass
+    follows the previous one as a live camera would: frame numbers go on after the last one, and times one mean
+    frame period (s; 1 s for a one-frame file) after the last one. An empty file yields nothing."""
+    frame_shift, time_shift, k = 0, 0.0, 0
+    while passes == 0 or k < passes:
+        first: FrameKeypoints | None = None
+        last = None
+        n = 0
+        for fk in iter_keypoints(keypoints):
+            first = first or fk
+            last = fk
+            n += 1
+            yield dataclasses.replace(fk, frame=fk.frame + frame_shift, time=fk.time + time_shift) if k else fk
+        if first is None or last is None:
+            return
+        period = (last.time - first.time) / (n - 1) if n > 1 else 1.0
+        frame_shift += last.frame - first.frame + 1
+        time_shift += last.time - first.time + period
+        k += 1
 
 
 @dataclass
@@ -74,15 +97,18 @@ def run_node(camera: Camera, keypoints: str | Path, url: str, cfg: Config, body:
              password: str | None = None, tls_ca: str | None = None, tls_cert: str | None = None,
              tls_key: str | None = None, include_keypoints: bool = True, clock_offset: float = 0.0,
              time_base: float | None = None, max_frames: int | None = None, wait_connected: float = 10.0,
-             extra_payloads: Iterable[tuple[int, bytes]] = (), start_at: float | None = None) -> dict:
+             extra_payloads: Iterable[tuple[int, bytes]] = (), start_at: float | None = None, passes: int = 1,
+             duration: float | None = None) -> dict:
     """Publish a keypoints file's per-camera estimates as a live node would, paced by the frame times.
 
     ``speed`` scales the pacing (2 = twice real time; 0 = as fast as possible). ``time_base`` (s) is added to
     the file's times (e.g. ``time.time()`` at start, so times look like a live clock). ``extra_payloads``:
     (after frame index, raw bytes) injected verbatim (malformed-message tests). ``start_at`` (Unix time, s):
     the first frame is published then (nodes given the same value run in step, like live cameras sharing an NTP
-    clock). ``wait_connected`` (s): no connection to the broker by then is a :class:`SourceError` (exit 4; nothing
-    is published). Returns publish counters: ``sent`` (handed to the MQTT client), ``delivered`` (acknowledged by
+    clock). ``passes``: how many times the file is published (0 = endlessly; :func:`looped`: frame numbers and
+    times keep increasing); ``duration`` (s): stop publishing that long after the first frame.
+    ``wait_connected`` (s): no connection to the broker by then is a :class:`SourceError` (exit 4; nothing is
+    published). Returns publish counters: ``sent`` (handed to the MQTT client), ``delivered`` (acknowledged by
     the broker; QoS 0: written), ``undelivered`` (sent but not acknowledged within ``mqtt.flush_timeout`` s of
     the end: lost), ``dropped`` (refused: QoS 0 while disconnected, client queue full).
     """
@@ -107,8 +133,9 @@ def run_node(camera: Camera, keypoints: str | Path, url: str, cfg: Config, body:
     t0_data: float | None = None
     frames = 0
     try:
-        for fk in iter_keypoints(keypoints):
-            if max_frames is not None and frames >= max_frames:
+        for fk in looped(keypoints, passes):
+            if (max_frames is not None and frames >= max_frames) or (
+                    duration is not None and time.monotonic() - t0_wall >= duration):
                 break
             if t0_data is None:
                 t0_data = fk.time

@@ -192,6 +192,10 @@ def publish(
     tls_key: Path = _TLS_KEY,
     connect_timeout: float = _CONNECT_TIMEOUT,
     no_keypoints: bool = typer.Option(False, "--no-keypoints", help="Leave keypoints out of the messages."),
+    loop: int = typer.Option(1, "--loop", min=0, help="Publish the file this many times (0 = endlessly, until "
+                             "--duration or Ctrl-C); frame numbers and times go on increasing from pass to pass."),
+    duration: float = typer.Option(None, "--duration", callback=number(0, lo_open=True),
+                                   help="Stop publishing this many seconds after the first frame."),
     body: Path = typer.Option(None, "--body", help="Body model YAML (default: the shipped model)."),
     config: Path = typer.Option(None, "--config", help="occpos config YAML."),
 ) -> None:
@@ -211,7 +215,8 @@ def publish(
                  username=username, password=password, tls_ca=_path(tls_ca), tls_cert=_path(tls_cert),
                  tls_key=_path(tls_key),
                  include_keypoints=not no_keypoints, clock_offset=clock_offset, start_at=start_at,
-                 wait_connected=connect_timeout, time_base=(start_at or time.time()) if live_clock else None)
+                 wait_connected=connect_timeout, time_base=(start_at or time.time()) if live_clock else None,
+                 passes=loop, duration=duration)
     typer.echo(f"published {r['sent']} messages ({r['bytes']} bytes) for camera {r['camera']}: "
                f"{r['delivered']} delivered, {r['undelivered']} undelivered, {r['dropped']} dropped")
     lost = r["undelivered"] + r["dropped"]
