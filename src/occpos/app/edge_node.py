@@ -105,8 +105,9 @@ def run_node(camera: Camera, keypoints: str | Path, url: str, cfg: Config, body:
     the file's times (e.g. ``time.time()`` at start, so times look like a live clock). ``extra_payloads``:
     (after frame index, raw bytes) injected verbatim (malformed-message tests). ``start_at`` (Unix time, s):
     the first frame is published then (nodes given the same value run in step, like live cameras sharing an NTP
-    clock). ``passes``: how many times the file is published (0 = endlessly; :func:`looped`: frame numbers and
-    times keep increasing); ``duration`` (s): stop publishing that long after the first frame.
+    clock; a node ready only after it skips the frames already due, so its capture times stay the wall clock).
+    ``passes``: how many times the file is published (0 = endlessly; :func:`looped`: frame numbers and times keep
+    increasing); ``duration`` (s): stop publishing that long after the first frame (after ``start_at`` if given).
     ``wait_connected`` (s): no connection to the broker by then is a :class:`SourceError` (exit 4; nothing is
     published). Returns publish counters: ``sent`` (handed to the MQTT client), ``delivered`` (acknowledged by
     the broker; QoS 0: written), ``undelivered`` (sent but not acknowledged within ``mqtt.flush_timeout`` s of
@@ -127,8 +128,8 @@ def run_node(camera: Camera, keypoints: str | Path, url: str, cfg: Config, body:
     held: list[tuple[float, int, bytes]] = []  # (due wall time, seq, payload)
     seq = 0
     t0_wall = time.monotonic()
-    if start_at is not None:
-        t0_wall += max(0.0, start_at - time.time())
+    if start_at is not None:  # in the past when this node started late: it skips what was due and joins in step
+        t0_wall += start_at - time.time()
         time.sleep(max(0.0, t0_wall - time.monotonic()))
     t0_data: float | None = None
     frames = 0
@@ -141,6 +142,8 @@ def run_node(camera: Camera, keypoints: str | Path, url: str, cfg: Config, body:
                 t0_data = fk.time
             if speed > 0:
                 due = t0_wall + (fk.time - t0_data) / speed
+                if not frames and start_at is not None and due < time.monotonic():
+                    continue  # started after start_at: a live camera would not have this frame either
                 _release(pub, held, until=due, sleep=True)
                 wait = due - time.monotonic()
                 if wait > 0:

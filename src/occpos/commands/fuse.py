@@ -183,7 +183,7 @@ def publish(
     start_at: float = typer.Option(None, "--start-at", callback=number(0),
                                    help="Unix time (s) at which to publish the first frame "
                                    "(several nodes given the same value run in step; with --live-clock it is "
-                                   "also the time base)."),
+                                   "also the time base; a node started later skips the frames already due)."),
     username: str = typer.Option(None, "--username", help="Broker user name."),
     password: str = typer.Option(None, "--password", help="Broker password (or OCCPOS_MQTT_PASSWORD).",
                                  envvar="OCCPOS_MQTT_PASSWORD"),
@@ -195,7 +195,7 @@ def publish(
     loop: int = typer.Option(1, "--loop", min=0, help="Publish the file this many times (0 = endlessly, until "
                              "--duration or Ctrl-C); frame numbers and times go on increasing from pass to pass."),
     duration: float = typer.Option(None, "--duration", callback=number(0, lo_open=True),
-                                   help="Stop publishing this many seconds after the first frame."),
+                                   help="Stop publishing this many seconds after the first frame (after --start-at)."),
     body: Path = typer.Option(None, "--body", help="Body model YAML (default: the shipped model)."),
     config: Path = typer.Option(None, "--config", help="occpos config YAML."),
 ) -> None:
