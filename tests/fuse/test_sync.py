@@ -161,3 +161,14 @@ def test_out_of_order_frames_are_not_restarts():
     assert sync.stats.restarts == {}
     assert sync.stats.total("out_of_order") == 1
     assert sync.stats.total("duplicate") == 0
+
+
+def test_restarted_nodes_frames_reordered_by_jitter_are_kept():
+    sync = TimeSync(eps=0.05)
+    for k in range(5):
+        sync.push(msg("a", k, k / 10))
+    assert sync.push(msg("a", 1, 9.1))       # the restarted node's frame 1 overtook its frame 0
+    assert sync.push(msg("a", 0, 9.0))       # not a copy of the old frame 0 (other time): kept, in order
+    assert sync.stats.restarts == {"a": 1} and sync.stats.total("duplicate") == 0
+    assert not sync.push(msg("a", 0, 0.0))   # the old frame 0 replayed: still a duplicate
+    assert [m.messages[0].time for m in sync.drain()][-2:] == [9.0, 9.1]

@@ -29,8 +29,9 @@ with the latest capture time) while its capture time is later than that message'
 the camera (counted in ``restarts``): the frames remembered for duplicate detection start afresh, the previous
 session's are kept aside. A true duplicate or replay repeats an old capture time, which is never later than
 the camera's newest, so it is still dropped: as a ``duplicate`` when its frame is remembered in the current
-session, or in the previous one with a capture time before the restart; otherwise the usual rules apply (older
-than the window: ``late``). The rule needs no extra message field (occpos-estimates/1 nodes of any version).
+session, or in the previous one with the same capture time; otherwise the usual rules apply (older than the
+window: ``late``). A restarted node's frame overtaken by its successor (jitter) is not such a copy: it is
+queued in order. The rule needs no extra message field (occpos-estimates/1 nodes of any version).
 """
 
 from __future__ import annotations
@@ -97,7 +98,7 @@ class _Seen:
         if self.newest is not None and t > self.newest[0] and frame <= self.newest[1]:
             self.previous, self.frames, self.restart_time = self.frames, {}, t
             verdict = "restart"
-        elif frame in self.frames or (t < self.restart_time and frame in self.previous):
+        elif frame in self.frames or (t < self.restart_time and self.previous.get(frame) == t):
             return "duplicate"
         self.frames[frame] = t
         if len(self.frames) > _SEEN_FRAMES:
