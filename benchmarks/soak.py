@@ -68,7 +68,7 @@ EXPECTED_CODES = {"node": 0, "aggregate": 130, "track": 130}  # the services are
 DRAIN_S = 3.0  # s between the nodes' end and stopping the services (the last messages)
 LOOP_S = 8.0  # s, the simulated scene, looped by the nodes
 NODE_STARTUP_S = 6.0  # s from launching a restarted node to its first frame
-STARTUP_S = 15.0  # s from launching the processes to the nodes' first frame (imports, pose model, connection)
+STARTUP_S = 15.0  # s from launching the processes to the nodes' first frame (a node ready later skips what was due)
 MIN_WARMUP_S = 15.0  # s after a process starts before its RSS is judged (imports, first allocations)
 
 
@@ -326,7 +326,7 @@ class Soak:
         args = ["publish", "--camera", str(self.cams[k]), "--keypoints", str(self.kps[k]), "--broker",
                 self.broker.url, "--loop", "0", "--duration", f"{max(0.1, until - begin):.3f}", "--no-keypoints"]
         if start_at is not None:
-            args += ["--start-at", f"{start_at:.3f}"]
+            args += ["--start-at", f"{start_at:.3f}", "--catch-up"]
         proc = occpos(args, f"{name}-{n}", "node", self.logs)
         self.procs.append(proc)
         return proc

@@ -48,8 +48,8 @@ def test_publish_cli_loop_and_duration(tmp_path, broker, thesis_camera, capsys):
 
 
 def test_node_started_after_start_at_skips_what_was_due(tmp_path, broker, thesis_camera):
-    """A node ready only after --start-at used to publish from the file's first frame, stamping every capture
-    time that much behind the wall clock (out of step with the other cameras); it now joins in step."""
+    """A node ready only after --start-at publishes from the file's first frame, stamping every capture time
+    that much behind the wall clock (out of step with the other cameras); with catch_up it joins in step."""
     import time
 
     from occpos.app.edge_node import run_node
@@ -60,5 +60,7 @@ def test_node_started_after_start_at_skips_what_was_due(tmp_path, broker, thesis
     thesis_camera.save(cam)
     kp = _file(tmp_path / "kp.jsonl", [(k, k / 20) for k in range(40)])  # 2 s at 20 Hz
     start = time.time() - 0.5
-    r = run_node(Camera.load(cam), kp, broker.url, Config(), start_at=start, time_base=start)
+    r = run_node(Camera.load(cam), kp, broker.url, Config(), start_at=start, time_base=start, catch_up=True)
     assert 5 <= r["sent"] <= 30 and r["delivered"] == r["sent"], r  # the first 0.5 s (10 frames) were due
+    r = run_node(Camera.load(cam), kp, broker.url, Config(), start_at=start, time_base=start)
+    assert r["sent"] == 40  # without catch_up: every frame, late

@@ -24,7 +24,7 @@ def test_two_minute_soak(tmp_path):
 
     r = run_soak(SoakConfig(minutes=2.0), tmp_path)
     failed = [c for c in r["criteria"] if not c["pass"]]
-    assert not failed, failed
+    assert not failed, (failed, str(tmp_path / "report.json"))
     # the run did what it claims: every fault injected, nodes published for the whole run, track ran throughout
     assert [f["name"] for f in r["faults"]] == list(FAULT_ORDER)
     expected = 120 * 10  # 2 min at 10 Hz per camera; a node ready after its start time skips what was due

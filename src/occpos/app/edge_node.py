@@ -98,14 +98,15 @@ def run_node(camera: Camera, keypoints: str | Path, url: str, cfg: Config, body:
              tls_key: str | None = None, include_keypoints: bool = True, clock_offset: float = 0.0,
              time_base: float | None = None, max_frames: int | None = None, wait_connected: float = 10.0,
              extra_payloads: Iterable[tuple[int, bytes]] = (), start_at: float | None = None, passes: int = 1,
-             duration: float | None = None) -> dict:
+             duration: float | None = None, catch_up: bool = False) -> dict:
     """Publish a keypoints file's per-camera estimates as a live node would, paced by the frame times.
 
     ``speed`` scales the pacing (2 = twice real time; 0 = as fast as possible). ``time_base`` (s) is added to
     the file's times (e.g. ``time.time()`` at start, so times look like a live clock). ``extra_payloads``:
     (after frame index, raw bytes) injected verbatim (malformed-message tests). ``start_at`` (Unix time, s):
     the first frame is published then (nodes given the same value run in step, like live cameras sharing an NTP
-    clock; a node ready only after it skips the frames already due, so its capture times stay the wall clock).
+    clock); ``catch_up``: a node ready only after ``start_at`` skips the frames already due, so that it joins the
+    others in step (by default it publishes them late: every capture time then lags the wall clock).
     ``passes``: how many times the file is published (0 = endlessly; :func:`looped`: frame numbers and times keep
     increasing); ``duration`` (s): stop publishing that long after the first frame (after ``start_at`` if given).
     ``wait_connected`` (s): no connection to the broker by then is a :class:`SourceError` (exit 4; nothing is
@@ -128,8 +129,8 @@ def run_node(camera: Camera, keypoints: str | Path, url: str, cfg: Config, body:
     held: list[tuple[float, int, bytes]] = []  # (due wall time, seq, payload)
     seq = 0
     t0_wall = time.monotonic()
-    if start_at is not None:  # in the past when this node started late: it skips what was due and joins in step
-        t0_wall += start_at - time.time()
+    if start_at is not None:  # in the past when this node started late (catch_up: it skips what was due)
+        t0_wall += start_at - time.time() if catch_up else max(0.0, start_at - time.time())
         time.sleep(max(0.0, t0_wall - time.monotonic()))
     t0_data: float | None = None
     frames = 0
@@ -142,7 +143,7 @@ def run_node(camera: Camera, keypoints: str | Path, url: str, cfg: Config, body:
                 t0_data = fk.time
             if speed > 0:
                 due = t0_wall + (fk.time - t0_data) / speed
-                if not frames and start_at is not None and due < time.monotonic():
+                if catch_up and not frames and start_at is not None and due < time.monotonic():
                     continue  # started after start_at: a live camera would not have this frame either
                 _release(pub, held, until=due, sleep=True)
                 wait = due - time.monotonic()

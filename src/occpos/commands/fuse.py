@@ -183,7 +183,10 @@ def publish(
     start_at: float = typer.Option(None, "--start-at", callback=number(0),
                                    help="Unix time (s) at which to publish the first frame "
                                    "(several nodes given the same value run in step; with --live-clock it is "
-                                   "also the time base; a node started later skips the frames already due)."),
+                                   "also the time base)."),
+    catch_up: bool = typer.Option(False, "--catch-up", help="Started after --start-at: skip the frames already "
+                                  "due and join the other nodes in step (default: publish them late, with capture "
+                                  "times behind the wall clock)."),
     username: str = typer.Option(None, "--username", help="Broker user name."),
     password: str = typer.Option(None, "--password", help="Broker password (or OCCPOS_MQTT_PASSWORD).",
                                  envvar="OCCPOS_MQTT_PASSWORD"),
@@ -216,7 +219,7 @@ def publish(
                  tls_key=_path(tls_key),
                  include_keypoints=not no_keypoints, clock_offset=clock_offset, start_at=start_at,
                  wait_connected=connect_timeout, time_base=(start_at or time.time()) if live_clock else None,
-                 passes=loop, duration=duration)
+                 passes=loop, duration=duration, catch_up=catch_up)
     typer.echo(f"published {r['sent']} messages ({r['bytes']} bytes) for camera {r['camera']}: "
                f"{r['delivered']} delivered, {r['undelivered']} undelivered, {r['dropped']} dropped")
     lost = r["undelivered"] + r["dropped"]
