@@ -69,7 +69,9 @@ DRAIN_S = 3.0  # s between the nodes' end and stopping the services (the last me
 LOOP_S = 8.0  # s, the simulated scene, looped by the nodes
 NODE_STARTUP_S = 6.0  # s from launching a restarted node to its first frame
 STARTUP_S = 15.0  # s from launching the processes to the nodes' first frame (a node ready later skips what was due)
-MIN_WARMUP_S = 15.0  # s after a process starts before its RSS is judged (imports, first allocations)
+# s after a process starts before its RSS is judged: start-up under load (measured: the aggregator subscribed
+# 28-33 s after launch on the loaded 2-core machine)
+MIN_WARMUP_S = 45.0
 
 
 @dataclass
