@@ -95,6 +95,9 @@ class PoseConfig:
     thread_spinning: bool = p(False, "-", "let onnxruntime threads spin-wait between operators: neutral on an idle "
                               "machine, 1.37-1.47x slower measured here when other processes share the cores")
     queue_size: int = p(8, "frames", "bounded frame queue between the capture thread and the pipeline", ge=1)
+    overlap: bool = p(True, "-", "occpos track from a source: pose inference in its own thread (and the annotated "
+                      "video in another), overlapped with decoding and with estimation, tracking and outputs "
+                      "(occpos.app.pipeline); false = one thread, stage after stage")
     rect: bool = p(True, "-", "pad the network input only to the next stride multiple (faster on frames whose "
                    "aspect ratio differs from imgsz); false = exactly imgsz")
     max_det: int = p(300, "people", "most people kept per frame (Ultralytics default)", ge=1)

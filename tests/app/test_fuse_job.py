@@ -165,6 +165,8 @@ def test_live_equals_offline(scene, broker, tmp_path):
     assert live.count("\n") > 50
     assert live == offline
     assert (tmp_path / "live" / "fused.jsonl").read_text() == (tmp_path / "offline" / "fused.jsonl").read_text()
+    lat = result["latency_ms"]  # end to end: the nodes' 'captured' -> fused rows written (issue 16)
+    assert 0 < lat["p50"] <= lat["p95"] <= lat["p99"] <= lat["max"] < 30_000
 
 
 def test_live_survives_restart_kill_malformed_jitter_loss(scene, broker, tmp_path):
@@ -275,12 +277,16 @@ def test_occpos_track_publish_feeds_the_aggregator(scene, broker, tmp_path):
     assert result["received"] == 100 and sum(result["dropped"].values()) == 0
     rows = read_positions(tmp_path / "live" / "positions.csv")
     assert any(r["cameras"] == "c1;c2" for r in rows)
+    for c in cams[:2]:  # each node's capture -> handed to the MQTT client
+        pub = json.loads((tmp_path / c.stem / "summary.json").read_text())["publish"]
+        assert pub["latency_to"] == "handed to the MQTT client" and 0 < pub["latency_ms"]["p50"] < 5_000
+    assert result["latency_ms"]["p50"] > 0
 
 
 def test_track_publish_and_fuse_send_identical_per_camera_messages(scene, broker, tmp_path):
     """One per-camera stage: the payloads `occpos track --publish` sends (received from a real broker) are the
     per-camera messages `occpos fuse` computes for the same keypoints (app.edge_node.camera_messages), field for
-    field; only the send time differs."""
+    field; only the send and capture (wall clock) times differ."""
     import orjson
 
     from occpos.app.edge_node import camera_messages
@@ -301,8 +307,8 @@ def test_track_publish_and_fuse_send_identical_per_camera_messages(scene, broker
             got += [orjson.loads(item.payload) for item in sub.get_batch(timeout=0.2)]
     finally:
         sub.close()
-    for g in got:
-        g.pop("sent")
+    for g in got:  # wall clocks: the send time and the capture (keypoints line read) time, in this order
+        assert g["captured"] <= g.pop("sent") and abs(g.pop("captured") - time.time()) < 60
     want = [orjson.loads(encode_estimates(m.camera, m.frame, m.time, m.estimates))
             for m in camera_messages(Camera.load(cams[0]), kps[0], None, cfg)]
     assert len(want) == 50 and sum(len(w["people"]) for w in want) > 40

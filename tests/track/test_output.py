@@ -47,3 +47,22 @@ def test_read_positions_errors(tmp_path):
         read_positions(p)
     with pytest.raises(InputError, match="cannot read"):
         read_positions(tmp_path / "missing.csv")
+
+
+def test_jsonl_rows_carry_capture_and_output_times_when_asked(tmp_path):
+    """``times=True`` (occpos track): every JSONL row gets its frame's capture_time and the output_time
+    returned by write (wall clock s); the CSV keeps the contract columns; without a capture time it is null."""
+    import time
+
+    t0 = time.time()
+    with PositionsWriter(tmp_path, times=True) as w:
+        out_t = w.write([row(0, 1, 1.0), row(0, 2, 3.0)], capture_time=t0 - 0.25)
+        w.write([row(1, 1, 1.1)])
+    recs = [json.loads(line) for line in (tmp_path / "positions.jsonl").read_text().splitlines()]
+    assert [r["capture_time"] for r in recs] == [round(t0 - 0.25, 6)] * 2 + [None]
+    assert recs[0]["output_time"] == recs[1]["output_time"] == round(out_t, 6) and t0 <= out_t <= time.time()
+    assert recs[2]["output_time"] >= out_t
+    assert (tmp_path / "positions.csv").read_text().splitlines()[0] == ",".join(COLUMNS)
+    with PositionsWriter(tmp_path / "plain") as w:  # the default (fuse, smoothed): no time fields
+        w.write([row(0, 1, 1.0)], capture_time=t0)
+    assert "capture_time" not in (tmp_path / "plain" / "positions.jsonl").read_text()

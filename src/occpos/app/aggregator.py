@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from occpos.app.fuse_job import EXTRA_COLUMNS, FusedOutput, write_json_atomic
-from occpos.app.live import CameraStatus, LiveConsumer, LiveFrame
+from occpos.app.live import CameraStatus, LatencyRecorder, LiveConsumer, LiveFrame
 from occpos.camera.model import Camera
 from occpos.config import Config
 from occpos.errors import SourceError
@@ -130,13 +130,22 @@ def _decode(batch: list[Any], counters: Counters, max_bytes: int, keypoints: boo
     return msgs
 
 
+def window_capture_time(ff: FusedFrame) -> float | None:
+    """The earliest member's ``captured`` wall clock (s); without any, the earliest ``sent`` (an upper bound: the
+    node captured it earlier by its processing time); None when the messages carry neither."""
+    for attr in ("captured", "sent"):
+        times = [getattr(m, attr) for m in ff.macro.messages if np.isfinite(getattr(m, attr))]
+        if times:
+            return min(times)
+    return None
+
+
 def fused_live_frame(ff: FusedFrame, engine: FusionEngine) -> LiveFrame:
-    """The live view of one closed window: its rows, the earliest member's send time as the capture time (an
-    upper bound: the node captured it earlier by its processing time) and every camera's health."""
-    sent = [m.sent for m in ff.macro.messages if np.isfinite(m.sent)]
+    """The live view of one closed window: its rows, its capture time (:func:`window_capture_time`) and every
+    camera's health."""
     cams = [CameraStatus(name=c, state="stale" if st.stale else ("ok" if st.messages else "lost"),
                          last_time=st.last_arrival) for c, st in sorted(engine.states.items())]
-    return LiveFrame(frame=ff.macro.index, time=ff.macro.time, capture_time=min(sent) if sent else None,
+    return LiveFrame(frame=ff.macro.index, time=ff.macro.time, capture_time=window_capture_time(ff),
                      rows=list(ff.rows), cameras=cams)
 
 
@@ -151,10 +160,15 @@ class _Aggregation:
         self.times = StageTimes()
         self.max_bytes = int(cfg.mqtt.max_message_bytes)
         self.check = InputCheck(sub.topic, cfg)
+        self.latency = LatencyRecorder()  # capture (messages' 'captured') -> fused rows written, s
 
     def emit(self, frames: list[FusedFrame]) -> None:
         self.out.write_many(frames)
+        written = time.time()
         for ff in frames:
+            captured = [m.captured for m in ff.macro.messages if np.isfinite(m.captured)]
+            if captured:  # end to end: the earliest member's capture -> the fused rows written
+                self.latency.add(written - min(captured))
             if self.live:
                 lf = fused_live_frame(ff, self.engine)
                 for c in self.live:
@@ -196,6 +210,7 @@ class _Aggregation:
             "cpu_s": {**t.cpu, "main_thread": time.thread_time() - thread_cpu0,
                       "process": time.process_time() - process_cpu0},
             "reconnects": max(0, sub.connection.connects - 1), "interrupted": interrupted,
+            "latency_ms": self.latency.summary_ms(),
             "network_delay_s": {cam: {"mean": float(np.mean(d)), "max": float(np.max(d))}
                                 for cam, d in sorted(c.delays.items()) if d},
         })

@@ -118,10 +118,11 @@ def run_node(camera: Camera, keypoints: str | Path, url: str, cfg: Config, body:
                 wait = due - time.monotonic()
                 if wait > 0:
                     time.sleep(wait)
+            captured = time.time()  # the frame is "captured" when it is due (read from the file)
             ests = stage.process(fk).estimates
             t = fk.time + (time_base or 0.0)
             payload = encode_estimates(camera.name, fk.frame, t + clock_offset, ests,
-                                       include_keypoints=include_keypoints, sent=time.time())
+                                       include_keypoints=include_keypoints, sent=time.time(), captured=captured)
             now = time.monotonic()
             arrivals = network.schedule(now) if network is not None else [now]
             for a in arrivals:

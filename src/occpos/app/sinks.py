@@ -15,10 +15,11 @@ from __future__ import annotations
 import contextlib
 import signal
 import threading
+import time as _time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol, TypeVar
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
@@ -78,6 +79,40 @@ def whole_frame() -> Iterator[None]:
         signal.raise_signal(signum)
 
 
+class LatencySink(Protocol):
+    """Where a sink records capture-to-output latencies (s)."""
+
+    def add(self, seconds: float) -> None: ...
+
+
+class LatencyTrend:
+    """The median latency of each block of ``block`` frames (s), for summary.json ``latency_trend_ms``: a backlog
+    that grows shows as rising block medians. Bounded: beyond ``max_blocks`` neighbouring blocks are merged (the
+    block doubles)."""
+
+    def __init__(self, block: int = 50, max_blocks: int = 200) -> None:
+        self.block, self.max_blocks = block, max_blocks
+        self._current: list[float] = []
+        self.medians: list[float] = []
+
+    def add(self, seconds: float) -> None:
+        self._current.append(float(seconds))
+        if len(self._current) >= self.block:
+            self.medians.append(float(np.median(self._current)))
+            self._current = []
+            if len(self.medians) >= self.max_blocks:
+                m = np.asarray(self.medians[: len(self.medians) // 2 * 2]).reshape(-1, 2)
+                self.medians = list(m.mean(axis=1))  # two blocks' medians -> one (approximate median)
+                self.block *= 2
+
+    def summary_ms(self) -> dict | None:
+        """``{frames_per_block, p50: [ms per block]}``; the last, partial block included; None before data."""
+        meds = self.medians + ([float(np.median(self._current))] if self._current else [])
+        if not meds:
+            return None
+        return {"frames_per_block": self.block, "p50": [round(1e3 * m, 3) for m in meds]}
+
+
 class Sink(Protocol):
     """The sink contract; ``stage`` names the sink's share of the timings in summary.json."""
 
@@ -112,19 +147,30 @@ class SinkBase:
 
 
 class PositionsSink(SinkBase):
-    """positions.csv + positions.jsonl: the confirmed tracks' rows, flushed per frame."""
+    """positions.csv + positions.jsonl: the confirmed tracks' rows, flushed per frame; the JSONL rows carry the
+    frame's ``capture_time`` and their ``output_time`` (wall clock s). With ``latency`` (an object with
+    ``add(seconds)``, e.g. :class:`occpos.app.live.LatencyRecorder`) every frame with a capture time records
+    output_time - capture_time there, also frames without rows (their output is the absence of a row)."""
 
     stage = "write"
 
-    def __init__(self, outdir: Path, extra_columns: tuple[str, ...] = ()) -> None:
-        self.writer = PositionsWriter(outdir, extra_columns=extra_columns)
+    def __init__(self, outdir: Path, extra_columns: tuple[str, ...] = (), latency: LatencySink | None = None
+                 ) -> None:
+        self.writer = PositionsWriter(outdir, extra_columns=extra_columns, times=True)
+        self.latency = latency
+        self.trend = LatencyTrend()
 
     @property
     def rows(self) -> int:
         return self.writer.rows
 
     def write(self, frame: JobFrame) -> None:
-        self.writer.write(frame.result.rows)
+        out_t = self.writer.write(frame.result.rows, frame.capture_time)
+        if frame.capture_time is not None:
+            lat = out_t - frame.capture_time
+            self.trend.add(lat)
+            if self.latency is not None:
+                self.latency.add(lat)
 
     def close(self) -> None:
         self.writer.close()
@@ -227,19 +273,37 @@ class SmoothedSink(SinkBase):
         return {"positions_smoothed": str(self.csv_path)} if self.csv_path is not None else {}
 
 
+def publish_frame(publisher: Any, frame: int, time_s: float, estimates: list, captured: float | None) -> bool:
+    """One frame's estimates through an :class:`occpos.fuse.mqtt.EstimatePublisher`, with the optional
+    ``captured`` wall clock (s, epoch) in the message; True when the client took it (not dropped)."""
+    from occpos.fuse.messages import encode_estimates
+
+    payload = encode_estimates(publisher.camera, frame, time_s + publisher.clock_offset, estimates,
+                               include_keypoints=publisher.include_keypoints, sent=_time.time(), captured=captured)
+    dropped = publisher.dropped
+    publisher.publish_payload(payload)
+    return publisher.dropped == dropped
+
+
 class PublishSink(SinkBase):
-    """The per-camera estimates of each frame over MQTT (occpos-estimates/1), as an edge node sends them."""
+    """The per-camera estimates of each frame over MQTT (occpos-estimates/1, with ``captured``), as an edge node
+    sends them. ``latency`` records capture -> message handed to the MQTT client (s): paho acknowledges messages
+    in its own thread without telling the publisher which one, so the broker's acknowledgement is not timed."""
 
     stage = "publish"
 
-    def __init__(self, url: str, camera: str, cfg: MqttConfig) -> None:
+    def __init__(self, url: str, camera: str, cfg: MqttConfig, latency: LatencySink | None = None) -> None:
         from occpos.fuse.mqtt import EstimatePublisher
 
         self.url = url
         self.publisher = EstimatePublisher(url, camera, cfg)
+        self.latency = latency
 
     def write(self, frame: JobFrame) -> None:
-        self.publisher.publish(frame.keypoints.frame, frame.keypoints.time, frame.result.estimates)
+        taken = publish_frame(self.publisher, frame.keypoints.frame, frame.keypoints.time, frame.result.estimates,
+                              frame.capture_time)
+        if taken and frame.capture_time is not None and self.latency is not None:
+            self.latency.add(_time.time() - frame.capture_time)
 
     def close(self) -> None:
         self.publisher.close()
@@ -248,5 +312,7 @@ class PublishSink(SinkBase):
         """sent (handed to the client), delivered (acknowledged by the broker), undelivered (lost, after close)
         and dropped (the client's queue was full)."""
         p = self.publisher
+        summary = getattr(self.latency, "summary_ms", None)
+        lat = summary() if callable(summary) else None
         return {"url": self.url, "sent": p.sent, "delivered": p.delivered, "undelivered": p.undelivered,
-                "dropped": p.dropped}
+                "dropped": p.dropped, "latency_ms": lat, "latency_to": "handed to the MQTT client"}

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from occpos.app.live import CameraStatus, LatencyRecorder, LiveConsumer, LiveSink
+from occpos.app.pipeline import StageThread, ThreadedSink
 from occpos.app.sinks import (
     JobFrame,
     KeypointsSink,
@@ -145,6 +146,7 @@ class LoopStats:
     interrupted: bool = False
     error: OccposError | None = None
     timings: dict[str, float] = field(default_factory=dict)
+    pose_timings: dict[str, float] = field(default_factory=dict)  # the pose thread's, merged at the end
     loop_s: float = 0.0
     floor: FloorCheck = field(default_factory=FloorCheck)
 
@@ -299,7 +301,7 @@ def _sinks(r: Resolved, inputs: Inputs, stage: CameraStage, outdir: Path,
            stack: contextlib.ExitStack) -> tuple[PositionsSink, list[Sink]]:
     """Every output the job asked for, each entered into ``stack`` (closed on every path, in reverse order)."""
     cfg = r.cfg
-    positions = stack.enter_context(PositionsSink(outdir))
+    positions = stack.enter_context(PositionsSink(outdir, latency=inputs.latency))
     sinks: list[Sink] = [positions]
     if cfg.output.map:
         sinks.append(MapSink(outdir / "map.png", r.landmarks, title=f"occpos track {inputs.camera.name}"))
@@ -309,12 +311,13 @@ def _sinks(r: Resolved, inputs: Inputs, stage: CameraStage, outdir: Path,
         sinks.append(KeypointsSink(outdir / "keypoints.jsonl"))
     if r.job.publish:
         try:
-            sinks.append(PublishSink(r.job.publish, inputs.camera.name, cfg.mqtt))
+            sinks.append(PublishSink(r.job.publish, inputs.camera.name, cfg.mqtt, latency=LatencyRecorder()))
         except ImportError as exc:
             raise SourceError(f"--publish: MQTT publishing is not available ({exc})") from None
     if cfg.output.video:
         fps = (inputs.source.fps if inputs.source is not None else None) or r.job.fps
-        sinks.append(VideoSink(outdir / "annotated.avi", fps or 10.0))
+        video: Sink = VideoSink(outdir / "annotated.avi", fps or 10.0)
+        sinks.append(ThreadedSink(video) if cfg.pose.overlap and inputs.pose is not None else video)
     consumers = _live_consumers(r, inputs, outdir, stack)
     if consumers:
         sinks.append(LiveSink(consumers, status=lambda: camera_status(inputs)))
@@ -324,24 +327,30 @@ def _sinks(r: Resolved, inputs: Inputs, stage: CameraStage, outdir: Path,
 
 
 # ---------------------------------------------------------------------------------------------- 3. loop
-def _frames(job: TrackJob, inputs: Inputs) -> Iterator[tuple[FrameKeypoints | None, np.ndarray | None, int, float]]:
-    """Yield (FrameKeypoints | None, image | None, index, time).
+@dataclass
+class FrameItem:
+    """One frame on its way to the camera stage: its keypoints (read from a file, or detected in this run), the
+    image where the job has one, and its capture time (wall clock s, epoch: a live source's receive time, a
+    file's read time; NaN where unknown)."""
 
-    Keypoints mode: the file's frames (occpos JSONL streamed, an OpenPose JSON folder/file or a COCO results JSON,
-    with the camera's image size where the format has none and times = frame / --fps); with a SOURCE as well,
-    the video frame of the same index is attached (for the annotated video). Source mode: (None, image, index,
-    time) for the pose stage.
-    """
+    keypoints: FrameKeypoints
+    image: np.ndarray | None
+    capture_time: float
+    detected: bool
+
+
+def _keypoint_items(job: TrackJob, inputs: Inputs) -> Iterator[FrameItem]:
+    """Keypoints mode: the file's frames (occpos JSONL streamed, an OpenPose JSON folder/file or a COCO results
+    JSON, with the camera's image size where the format has none and times = frame / --fps), stamped with their
+    read time; with a SOURCE as well, the video frame of the same index is attached (for the annotated video)."""
+    assert job.keypoints is not None
     source = inputs.source
-    if job.keypoints is None:
-        for fr in source:
-            yield None, fr.image, fr.index, fr.time
-        return
     frames = iter(source) if source is not None else None
     cur = None
     w, h = inputs.camera.image_size
     for fk in iter_any_keypoints(job.keypoints, size=(int(w), int(h)), fps=job.fps,
                                  stats=inputs.kp_stats):
+        captured = _time.time()
         image = None
         if frames is not None:
             while cur is None or cur.index < fk.frame:
@@ -351,20 +360,55 @@ def _frames(job: TrackJob, inputs: Inputs) -> Iterator[tuple[FrameKeypoints | No
                     break
             if cur is not None and cur.index == fk.frame:
                 image = cur.image
-        yield fk, image, fk.frame, fk.time
+        yield FrameItem(fk, image, captured, False)
 
 
-def _one_frame(item: tuple, inputs: Inputs, stage: CameraStage, sinks: list[Sink], stats: LoopStats) -> int:
-    """Pose (if needed), the camera stage and every sink for one frame; returns the number of rows."""
-    fk, image, index, ftime = item
-    detected = fk is None
-    if fk is None:  # a video frame: run the pose model
+def _pose_step(inputs: Inputs, timings: dict[str, float]) -> Any:
+    """The pose stage as a function of one source frame (``timings['pose']`` accumulates its seconds)."""
+    def step(fr: Any) -> FrameItem:
         t1 = _time.perf_counter()
-        fk = inputs.pose.frame_keypoints(image, frame=index, time_s=ftime, source=inputs.source.name, roi=inputs.roi)
-        stats.add("pose", _time.perf_counter() - t1)
+        fk = inputs.pose.frame_keypoints(fr.image, frame=fr.index, time_s=fr.time, source=inputs.source.name,
+                                         roi=inputs.roi)
+        timings["pose"] = timings.get("pose", 0.0) + _time.perf_counter() - t1
+        return FrameItem(fk, fr.image, fr.capture_time, True)
+    return step
+
+
+def _timed(items: Any, timings: dict[str, float], key: str) -> Iterator[Any]:
+    """``items`` with the seconds spent waiting for each accumulated in ``timings[key]``."""
+    it = iter(items)
+    while True:
+        t0 = _time.perf_counter()
+        item = next(it, None)
+        timings[key] = timings.get(key, 0.0) + _time.perf_counter() - t0
+        if item is None:
+            return
+        yield item
+
+
+def _items(job: TrackJob, inputs: Inputs, cfg: Config, stats: LoopStats, stack: contextlib.ExitStack
+           ) -> Iterator[FrameItem]:
+    """The frames with keypoints, in order. From a SOURCE with ``pose.overlap`` the pose model runs in its own
+    thread (:class:`~occpos.app.pipeline.StageThread`, closed by ``stack``), overlapped with decoding (the
+    source's thread) and with the camera stage and sinks (this thread); timings 'read' (waiting for decoded
+    frames), 'pose' and, overlapped, 'wait' (this thread waiting for the pose stage)."""
+    if job.keypoints is not None:
+        return _timed(_keypoint_items(job, inputs), stats.timings, "read")
+    frames = _timed(inputs.source, stats.pose_timings, "read")
+    step = _pose_step(inputs, stats.pose_timings)
+    if not cfg.pose.overlap:
+        return (step(fr) for fr in frames)
+    stage = stack.enter_context(StageThread(frames, step, maxsize=2, name="occpos-pose"))
+    return _timed(stage, stats.timings, "wait")
+
+
+def _one_frame(item: FrameItem, stage: CameraStage, sinks: list[Sink], stats: LoopStats) -> int:
+    """The camera stage and every sink for one frame; returns the number of rows."""
+    fk = item.keypoints
     res = stage.process(fk)
     stats.floor.observe(fk, stage.camera)
-    jf = JobFrame(fk, res, stage.camera, image, detected)
+    captured = item.capture_time if np.isfinite(item.capture_time) else None
+    jf = JobFrame(fk, res, stage.camera, item.image, item.detected, capture_time=captured)
     with whole_frame():  # Ctrl-C / SIGTERM wait until every sink has the frame and the counts say so
         for s in sinks:
             t0 = _time.perf_counter()
@@ -376,21 +420,18 @@ def _one_frame(item: tuple, inputs: Inputs, stage: CameraStage, sinks: list[Sink
     return len(res.rows)
 
 
-def run_loop(job: TrackJob, inputs: Inputs, stage: CameraStage, sinks: list[Sink]) -> LoopStats:
+def run_loop(job: TrackJob, inputs: Inputs, stage: CameraStage, sinks: list[Sink], cfg: Config | None = None
+             ) -> LoopStats:
     """Every frame through the stage and the sinks, until the input ends, --max-frames, an input error or
-    Ctrl-C (both recorded in the stats: the outputs so far stay valid)."""
+    Ctrl-C (both recorded in the stats: the outputs so far stay valid). The pose thread (if any) is stopped
+    before this returns."""
     stats = LoopStats()
     t_loop = _time.perf_counter()
     try:
-        with Progress("tracking", total=inputs.total, unit="frames", enabled=job.progress) as bar:
-            frame_iter = _frames(job, inputs)
-            while True:
-                t0 = _time.perf_counter()
-                item = next(frame_iter, None)
-                if item is None:
-                    break
-                stats.add("read", _time.perf_counter() - t0)
-                n_rows = _one_frame(item, inputs, stage, sinks, stats)
+        with contextlib.ExitStack() as threads, \
+                Progress("tracking", total=inputs.total, unit="frames", enabled=job.progress) as bar:
+            for item in _items(job, inputs, cfg or Config(), stats, threads):
+                n_rows = _one_frame(item, stage, sinks, stats)
                 el = _time.perf_counter() - t_loop
                 bar.advance(fps=f"{stats.frames / max(el, 1e-9):.1f}", tracks=n_rows)
                 if job.max_frames is not None and stats.frames >= job.max_frames:
@@ -400,6 +441,8 @@ def run_loop(job: TrackJob, inputs: Inputs, stage: CameraStage, sinks: list[Sink
     except OccposError as exc:  # e.g. a malformed keypoints line: outputs so far stay valid, summary says why
         stats.error = exc
     stats.loop_s = _time.perf_counter() - t_loop
+    for k, v in stats.pose_timings.items():
+        stats.add(k, v)
     return stats
 
 
@@ -452,6 +495,9 @@ def summarise(r: Resolved, inputs: Inputs, stage: CameraStage, positions: Positi
         "timings_s": {k: round(v, 4) for k, v in timings.items()},
         "timings_ms_per_frame": {k: round(1000 * v / max(frames, 1), 3) for k, v in timings.items()},
         "fps": round(frames / stats.loop_s, 3) if stats.loop_s > 0 else None,
+        "latency_ms": inputs.latency.summary_ms(),
+        "latency_trend_ms": positions.trend.summary_ms(),
+        "overlap": bool(r.cfg.pose.overlap and pose is not None),
         "wall_s": round(wall_s, 3),
         "outputs": outputs,
         "publish": publish,
@@ -476,7 +522,7 @@ def run_track(job: TrackJob) -> dict:
                             frames_name=frames_name)
         outdir.mkdir(parents=True, exist_ok=True)
         positions, sinks = _sinks(r, inputs, stage, outdir, stack)
-        stats = run_loop(job, inputs, stage, sinks)
+        stats = run_loop(job, inputs, stage, sinks, r.cfg)
     summary = summarise(r, inputs, stage, positions, sinks, stats, _time.perf_counter() - t_start)
     _write_json(outdir / "summary.json", summary)
     if stats.error is not None:

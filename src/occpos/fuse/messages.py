@@ -16,6 +16,9 @@ Per-camera estimates (one message per camera frame, topic e.g. ``occpos/<camera>
   (kind 'bad_time'); the aggregator also refuses times far from its receive clock (``fuse.max_clock_skew``,
   ``fuse.max_message_age``).
 - ``sent``: wall clock at publication (s, informational: lets the aggregator report network delay).
+- ``captured`` (optional): wall clock (s, Unix epoch) the node captured the frame (a live source's receive time,
+  a file's read time), so that the aggregator can report end-to-end latency (capture -> fused row written). A
+  finite number within +-1e10 s when present ('malformed' otherwise); messages without it are accepted.
 - ``xy`` metres in the world frame, ``cov`` the (2, 2) covariance as its three distinct entries (m^2), ``z`` feet
   height (m), ``keypoints`` original-image pixels (COCO-17, confidence 0 = not detected).
 
@@ -112,7 +115,8 @@ class CameraMessage:
     Attributes:
         camera: camera id; frame: frame index; time: capture time (s, node clock + offset).
         estimates: the per-person estimates (``camera``, ``frame``, ``time`` filled in).
-        sent: publication wall clock (s) or NaN; received: arrival wall clock at the aggregator (s) or NaN.
+        sent: publication wall clock (s) or NaN; received: arrival wall clock at the aggregator (s) or NaN;
+        captured: the node's capture wall clock (s) or NaN (optional message field).
         arrays: the estimates' numbers as columns, set by :func:`decode_estimates` (their ``xy`` / ``cov`` are
             views into it); None when built otherwise. Whoever edits ``estimates`` afterwards sets it to None.
     """
@@ -124,6 +128,7 @@ class CameraMessage:
     sent: float = float("nan")
     received: float = float("nan")
     arrays: EstimateArrays | None = field(default=None, repr=False, compare=False)
+    captured: float = float("nan")
 
 
 def _r(v: float, nd: int) -> float:
@@ -150,12 +155,15 @@ def estimate_to_json(e: PersonEstimate, include_keypoints: bool = True) -> dict:
 
 
 def encode_estimates(camera: str, frame: int, time: float, estimates: list[PersonEstimate], *,
-                     include_keypoints: bool = True, sent: float | None = None) -> bytes:
-    """The JSON payload (UTF-8 bytes) of one camera frame."""
+                     include_keypoints: bool = True, sent: float | None = None,
+                     captured: float | None = None) -> bytes:
+    """The JSON payload (UTF-8 bytes) of one camera frame (``sent``, ``captured``: wall clock s, optional)."""
     d: dict[str, Any] = {"format": ESTIMATES_FORMAT, "camera": str(camera), "frame": int(frame),
                          "time": _r(time, 6)}
     if sent is not None:
         d["sent"] = _r(sent, 6)
+    if captured is not None and math.isfinite(captured):
+        d["captured"] = _r(captured, 6)
     d["people"] = [estimate_to_json(e, include_keypoints) for e in estimates]
     return json.dumps(d, separators=(",", ":"), allow_nan=False).encode()
 
@@ -315,7 +323,18 @@ def decode_estimates(payload: bytes, max_bytes: int = 1_000_000, received: float
         ests = [_person(p, f"people[{j}]", camera, frame, time, keypoints) for j, p in enumerate(people)]
     sent = obj.get("sent")
     sent_f = _num(sent, "sent") if sent is not None else float("nan")
-    return CameraMessage(camera, frame, time, ests, sent=sent_f, received=received, arrays=arrays)
+    captured = obj.get("captured")
+    captured_f = _wall(captured, "captured") if captured is not None else float("nan")
+    return CameraMessage(camera, frame, time, ests, sent=sent_f, received=received, arrays=arrays,
+                         captured=captured_f)
+
+
+def _wall(v: Any, what: str) -> float:
+    """An optional wall-clock field: a finite number within +-MAX_TIME_S s ('malformed' otherwise)."""
+    f = _num(v, what)
+    if not -MAX_TIME_S <= f <= MAX_TIME_S:
+        raise MessageError("malformed", f"{what}: expected a wall clock within +-{MAX_TIME_S:g} s, got {v!r}")
+    return f
 
 
 def encode_tracks(frame: int, time: float, rows: list[dict]) -> bytes:

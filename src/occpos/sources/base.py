@@ -43,12 +43,16 @@ class Frame:
             sources: capture wall-clock time (``time.time()``, Unix epoch) when the frame was read.
         image: (H, W, 3) uint8 BGR, original resolution.
         source: source name (file name, folder name, ``webcam0``, URL without credentials).
+        capture_time: wall clock (s, Unix epoch) the frame was captured: a live source's receive time (= ``time``),
+            a file's or folder's read time (when the capture thread decoded it, before it waited in the queue);
+            NaN where unknown (frames built by hand). Latencies (summary.json ``latency_ms``) start here.
     """
 
     index: int
     time: float
     image: np.ndarray
     source: str
+    capture_time: float = float("nan")
 
 
 @dataclass
@@ -185,7 +189,8 @@ class FrameSource:
                 if item is None:
                     break
                 image, t = item
-                frame = Frame(self._index, float(t), image, self.name)
+                captured = float(t) if self.live else wall_clock()  # live: stamped at receipt by _next
+                frame = Frame(self._index, float(t), image, self.name, captured)
                 self._index += 1
                 self.stats.read += 1
                 accepted, dropped = self._queue.put(frame, drop_oldest=self.live)

@@ -6,8 +6,11 @@ CSV columns (contract, in this order; extra columns after)::
     predicted,method
 
 Units: time s; x, y, z, height m; cov m^2; vx, vy, speed m/s; heading rad (atan2(vy, vx), world axes).
-The JSONL file holds the same records, one JSON object per row with the same keys. Every :meth:`write` ends
-with a flush, so an interrupted run leaves only complete lines.
+The JSONL file holds the same records, one JSON object per row with the same keys; a writer made with
+``times=True`` (``occpos track``) adds ``capture_time`` (wall clock s, epoch, the frame's capture: a live
+source's receive time, a file's read time; null where unknown) and ``output_time`` (wall clock s when the row was
+written) to each JSONL record (the CSV is unchanged). Every :meth:`write` ends with a flush, so an interrupted run
+leaves only complete lines.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import time
 from pathlib import Path
 from typing import IO, Any
 
@@ -51,8 +55,10 @@ class PositionsWriter:
     contract columns; ``stem`` is 'positions' (online) or e.g. 'positions_smoothed'.
     """
 
-    def __init__(self, outdir: str | Path, extra_columns: tuple[str, ...] = (), stem: str = "positions") -> None:
+    def __init__(self, outdir: str | Path, extra_columns: tuple[str, ...] = (), stem: str = "positions",
+                 times: bool = False) -> None:
         self.outdir = Path(outdir)
+        self.times = bool(times)
         self.outdir.mkdir(parents=True, exist_ok=True)
         self.extra_columns = tuple(extra_columns)
         self.csv_path = self.outdir / f"{stem}.csv"
@@ -64,16 +70,23 @@ class PositionsWriter:
         self._csv_fh.flush()
         self.rows = 0
 
-    def write(self, rows: list[TrackOutput]) -> None:
-        """Append one frame's rows to both files and flush."""
+    def write(self, rows: list[TrackOutput], capture_time: float | None = None) -> float:
+        """Append one frame's rows to both files and flush; returns the output time (wall clock s, epoch, taken
+        just before writing), which the JSONL records carry as ``output_time`` when ``times`` is set."""
+        output_time = time.time()
+        stamp = {"capture_time": None if capture_time is None else _f(capture_time, 6),
+                 "output_time": round(output_time, 6)}
         for r in rows:
             rec = row_record(r, self.extra_columns)
             self._csv.writerow(["" if v is None else (str(v).lower() if isinstance(v, bool) else v)
                                 for v in rec.values()])
+            if self.times:
+                rec.update(stamp)
             self._jsonl_fh.write(json.dumps(rec, separators=(",", ":")) + "\n")
         self.rows += len(rows)
         self._csv_fh.flush()
         self._jsonl_fh.flush()
+        return output_time
 
     def close(self) -> None:
         for fh in (self._csv_fh, self._jsonl_fh):
