@@ -95,6 +95,10 @@ class PoseConfig:
     thread_spinning: bool = p(False, "-", "let onnxruntime threads spin-wait between operators: neutral on an idle "
                               "machine, 1.37-1.47x slower measured here when other processes share the cores")
     queue_size: int = p(8, "frames", "bounded frame queue between the capture thread and the pipeline", ge=1)
+    live_queue_size: int = p(1, "frames", "frame queue of a live source (webcam, rtsp://, http:// stream) in occpos "
+                             "track: 1 = when the job is behind only the newest frame waits (older ones are "
+                             "dropped and counted), so latency stays within one frame period of the processing "
+                             "time", ge=1)
     overlap: bool = p(True, "-", "occpos track from a source: pose inference in its own thread (and the annotated "
                       "video in another), overlapped with decoding and with estimation, tracking and outputs "
                       "(occpos.app.pipeline); false = one thread, stage after stage")

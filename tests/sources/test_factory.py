@@ -55,3 +55,26 @@ def test_bad_rtsp_transport(tmp_path):
 def test_is_url():
     assert is_url("rtsp://h/p") and is_url("HTTP://h") and is_url("file:///x")
     assert not is_url("C:/videos/a.avi") and not is_url("frames/*.png") and not is_url("0")
+
+
+def test_live_queue_size_applies_to_live_sources_only(tmp_path):
+    """``live_queue_size`` (track's pose.live_queue_size): a live stream keeps only that many frames when the
+    consumer is behind (the newest: capture times rise, older frames dropped); files keep ``queue_size`` and
+    never drop."""
+    import time
+
+    from sources_http import LoopbackHttp
+
+    with LoopbackHttp(mjpeg=True, fps=40) as server, \
+            open_source(server.url("stream.mjpg"), queue_size=8, live_queue_size=1, open_timeout=5) as src:
+        it = iter(src)
+        first = next(it)
+        time.sleep(0.5)  # behind by ~20 frames: only the newest one waits
+        second = next(it)
+        assert src._queue._maxsize == 1 and second.index - first.index > 5 and src.stats.dropped - src.stats.stale > 5
+        assert first.capture_time < second.capture_time <= time.time()
+    path = write_mjpeg_avi(tmp_path / "clip.avi", 3)
+    with open_source(path, queue_size=2, live_queue_size=1) as src:
+        frames = list(src)
+        assert src._queue._maxsize == 2 and len(frames) == 3 and src.stats.dropped == 0
+        assert all(f.capture_time <= time.time() for f in frames)

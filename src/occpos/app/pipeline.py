@@ -58,14 +58,16 @@ class StageThread(Generic[T, R]):
     The worker also iterates ``items`` (e.g. a frame source's iterator), so waiting for the next input and
     computing happen outside the consumer's thread. At most ``maxsize`` results wait in the queue (the worker
     then blocks: nothing is dropped). Use as a context manager, or call :meth:`close`: it stops the worker at
-    its next item and waits up to ``timeout`` s for it (a daemon thread either way).
+    its next item, calls ``unblock`` (e.g. the frame source's ``close``, so that a worker waiting for a frame
+    returns) and waits for the worker to finish the item in hand: a thread left inside onnxruntime or OpenCV
+    when the interpreter exits aborts the process ('terminate called without an active exception').
     """
 
     def __init__(self, items: Iterable[T], fn: Callable[[T], R], maxsize: int = 2,
-                 name: str = "occpos-stage") -> None:
+                 name: str = "occpos-stage", unblock: Callable[[], object] | None = None) -> None:
         if maxsize < 1:
             raise ValueError(f"maxsize: expected >= 1, got {maxsize}")
-        self._items, self._fn = items, fn
+        self._items, self._fn, self._unblock = items, fn, unblock
         self._queue: queue.Queue = queue.Queue(maxsize)
         self._stop = threading.Event()
         self._done = False
@@ -97,10 +99,13 @@ class StageThread(Generic[T, R]):
                 return
             yield got
 
-    def close(self, timeout: float = 2.0) -> None:
-        """Stop the worker (at its next item) and wait up to ``timeout`` s for it."""
+    def close(self, timeout: float | None = None) -> None:
+        """Stop the worker (at its next item), unblock its input and wait for it (``timeout`` s; None = until
+        it has finished the item in hand)."""
         self._stop.set()
         self._done = True
+        if self._unblock is not None:
+            self._unblock()
         with_items = True
         while with_items:  # unblock a worker waiting on a full queue
             try:

@@ -257,7 +257,8 @@ def open_inputs(r: Resolved, stack: contextlib.ExitStack) -> Inputs:
     job, cfg = r.job, r.cfg
     inputs = Inputs(camera=r.camera)
     if job.source is not None:
-        inputs.source = open_source(job.source, queue_size=cfg.pose.queue_size, fps=job.fps)
+        inputs.source = open_source(job.source, queue_size=cfg.pose.queue_size, fps=job.fps,
+                                    live_queue_size=cfg.pose.live_queue_size)
         stack.callback(inputs.source.close)
         src = inputs.source
         inputs.source_info = {"spec": str(job.source), "name": src.name, "size": list(src.size), "fps": src.fps,
@@ -398,7 +399,8 @@ def _items(job: TrackJob, inputs: Inputs, cfg: Config, stats: LoopStats, stack: 
     step = _pose_step(inputs, stats.pose_timings)
     if not cfg.pose.overlap:
         return (step(fr) for fr in frames)
-    stage = stack.enter_context(StageThread(frames, step, maxsize=2, name="occpos-pose"))
+    stage = stack.enter_context(StageThread(frames, step, maxsize=2, name="occpos-pose",
+                                            unblock=inputs.source.close))
     return _timed(stage, stats.timings, "wait")
 
 

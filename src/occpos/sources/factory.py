@@ -35,7 +35,8 @@ RTSP_TRANSPORTS = ("tcp", "udp", "udp_multicast", "http", "https", "")
 def open_source(spec: str | int | Path, *, queue_size: int = 8, live: bool | None = None, reconnect: bool = True,
                 fps: float | None = None, max_downtime: float | None = None, reconnect_min: float = 0.5,
                 reconnect_max: float = 1.0, open_timeout: float = 10.0, read_timeout: float = 5.0,
-                rtsp_transport: str = "tcp", name: str | None = None) -> FrameSource:
+                rtsp_transport: str = "tcp", name: str | None = None,
+                live_queue_size: int | None = None) -> FrameSource:
     """Open a frame source (see the module docstring for the specs).
 
     Args:
@@ -52,8 +53,10 @@ def open_source(spec: str | int | Path, *, queue_size: int = 8, live: bool | Non
         rtsp_transport: 'tcp' (default, no packet loss on busy networks) or 'udp' (ignored when the environment
             variable OPENCV_FFMPEG_CAPTURE_OPTIONS is set).
         name: source name put in frames (default: file name, folder name, ``webcamN`` or the redacted URL).
+        live_queue_size: frames buffered for a live source (webcam, stream) instead of ``queue_size``; 1 = only
+            the newest frame waits, so a consumer that is behind always gets the freshest one (lowest latency).
     """
-    live_kw = dict(queue_size=queue_size, fps=fps, reconnect=reconnect, max_downtime=max_downtime,
+    live_kw = dict(queue_size=live_queue_size or queue_size, fps=fps, reconnect=reconnect, max_downtime=max_downtime,
                    reconnect_min=reconnect_min, reconnect_max=reconnect_max, open_timeout=open_timeout,
                    read_timeout=read_timeout, rtsp_transport=rtsp_transport, name=name,
                    drop_oldest=live is not False)
@@ -79,7 +82,7 @@ def open_source(spec: str | int | Path, *, queue_size: int = 8, live: bool | Non
             raise SourceError(f"{redact(text)}: unsupported URL scheme '{scheme}' (expected "
                               f"{', '.join(s + '://' for s in URL_SCHEMES)} or file://)")
         elif scheme in ("http", "https") and live is not True:
-            return _open_http(text, live_kw)
+            return _open_http(text, live_kw, queue_size)
         else:
             return LiveSource(text, **live_kw)
     path = Path(text)
@@ -91,14 +94,15 @@ def open_source(spec: str | int | Path, *, queue_size: int = 8, live: bool | Non
     return VideoFileSource(path, queue_size=queue_size, fps=fps, live=bool(live), name=name)
 
 
-def _open_http(url: str, live_kw: dict) -> FrameSource:
-    """HTTP(S): a finite video (the container knows its frame count) is a file, anything else a live stream."""
+def _open_http(url: str, live_kw: dict, queue_size: int) -> FrameSource:
+    """HTTP(S): a finite video (the container knows its frame count) is a file (``queue_size`` frames, never
+    dropped), anything else a live stream (``live_kw``)."""
     import cv2
 
     cap = open_stream_capture(url, live_kw["open_timeout"], live_kw["read_timeout"], live_kw["rtsp_transport"])
     if cap is None:
         raise SourceError(f"{redact(url)}: cannot open the stream: {diagnose_url(url)}")
     if _prop_count(cap.get(cv2.CAP_PROP_FRAME_COUNT)) is not None:
-        return VideoFileSource(url, queue_size=live_kw["queue_size"], fps=live_kw["fps"], live=False,
+        return VideoFileSource(url, queue_size=queue_size, fps=live_kw["fps"], live=False,
                                name=live_kw["name"] or redact(url), capture=cap)
     return LiveSource(url, capture=cap, **live_kw)
