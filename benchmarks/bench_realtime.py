@@ -7,7 +7,8 @@ Measured in ONE run, per installed backend (onnxruntime, openvino), and printed 
    pose stage does), ``engine.run`` only, median of ``--repeats``;
 2. ``occpos track`` on PETS 2009 S2.L1 from the video file (``--fps 7``, camera calib/pets2009_view001.yaml,
    outputs included: positions.csv/.jsonl, keypoints.jsonl, annotated.avi, map.png, summary.json), a full pass
-   every frame and ``pose.adaptive: 5``: frames/s of the loop (summary.json ``fps``) and of the whole process
+   every frame (overlapped stages, and once more with ``pose.overlap: false``: every stage in one thread) and
+   ``pose.adaptive: 5``: frames/s of the loop (summary.json ``fps``) and of the whole process
    (model loading included), latency p50/p95/p99/max (capture = the frame's read time, so a file's latency
    includes the time a decoded frame waits in the queue: not a camera latency);
 3. the adaptive run's recall against the full pass: detection recall of its keypoints against the full pass's
@@ -107,11 +108,11 @@ def _cli(args: list[str]) -> list[str]:
     return [sys.executable, "-m", "occpos.cli", *args]
 
 
-def track_pets(backend: str, adaptive: int, frames: int | None, workdir: Path) -> dict:
+def track_pets(backend: str, adaptive: int, frames: int | None, workdir: Path, overlap: bool = True) -> dict:
     """``occpos track`` on the PETS video with every output; summary figures."""
-    name = f"pets_{backend}_a{adaptive}"
+    name = f"pets_{backend}_a{adaptive}" + ("" if overlap else "_sequential")
     out = workdir / name
-    cfg = _config(workdir, name, {"backend": backend, "adaptive": adaptive})
+    cfg = _config(workdir, name, {"backend": backend, "adaptive": adaptive, "overlap": overlap})
     cmd = _cli(["track", str(VIDEO), "--camera", str(CAMERA), "--fps", "7", "-o", str(out), "--overwrite", "-q",
                 "--video", "--map", "--config", str(cfg)] + (["--max-frames", str(frames)] if frames else []))
     t0 = time.perf_counter()
@@ -211,12 +212,13 @@ def report(res: dict) -> str:
     lines = [f"machine: {res['machine']['cpu']}, {res['machine']['cores']} cores "
              f"({res['machine']['usable_cores']} usable), load average before {res['machine']['load_avg']}, "
              f"after {res['load_after']}", "",
-             "| backend | bare inference ms | track full fps (process) | latency ms p50/p95/p99/max | "
-             "track adaptive 5 fps (process) | latency ms | adaptive det. recall vs full | pose ms/frame |",
-             "|" + "---|" * 8]
+             "| backend | bare inference ms | track full fps (process) | one thread fps | latency ms "
+             "p50/p95/p99/max | track adaptive 5 fps (process) | latency ms | adaptive det. recall vs full | "
+             "pose ms/frame |", "|" + "---|" * 9]
     for b, r in res["backends"].items():
         f, a, rc = r["full"], r["adaptive"], r["recall"]
-        lines.append(f"| {b} | {r['bare_ms']:.1f} | {f['fps']:.2f} ({f['fps_process']:.2f}) | {_lat(f['latency_ms'])} "
+        lines.append(f"| {b} | {r['bare_ms']:.1f} | {f['fps']:.2f} ({f['fps_process']:.2f}) | "
+                     f"{r['sequential']['fps']:.2f} | {_lat(f['latency_ms'])} "
                      f"| {a['fps']:.2f} ({a['fps_process']:.2f}) | {_lat(a['latency_ms'])} | "
                      f"{rc['detection_recall']:.3f} | {r['pose']['ms_per_frame']:.1f} |")
     lines += ["", "| backend | RTSP fps | processed fps | latency ms p50/p95/p99/max | dropped (behind) | "
@@ -258,6 +260,8 @@ def run_backend(backend: str, args: argparse.Namespace, workdir: Path) -> dict:
     r: dict = {"bare_ms": bare_inference_ms(backend, args.repeats)}
     log(f"{backend}: track PETS, full pass")
     r["full"] = track_pets(backend, 0, args.frames, workdir)
+    log(f"{backend}: track PETS, full pass, stages in one thread (pose.overlap false)")
+    r["sequential"] = track_pets(backend, 0, args.frames, workdir, overlap=False)
     log(f"{backend}: track PETS, adaptive 5")
     r["adaptive"] = track_pets(backend, 5, args.frames, workdir)
     r["recall"] = recall_vs_full(r["full"], r["adaptive"], workdir)
