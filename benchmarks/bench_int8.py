@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import time
@@ -99,24 +100,31 @@ def compare(full: dict, int8: dict, iou_min: float) -> dict:
 
     n_full = n_int8 = n_match = n_conf = n_conf_match = 0
     errors: list[np.ndarray] = []
+    extra_scores: list[np.ndarray] = []  # scores of int8 detections without a full-model match
     for f in sorted(set(full) & set(int8)):
-        (fb, fs, fk), (ib, _, ik) = full[f], int8[f]
+        (fb, fs, fk), (ib, i_s, ik) = full[f], int8[f]
         n_full, n_int8, n_conf = n_full + len(fb), n_int8 + len(ib), n_conf + int((fs >= CONFIDENT).sum())
         if not len(fb) or not len(ib):
+            extra_scores.append(i_s)
             continue
         iou = box_iou(fb, ib)
         r, c = linear_sum_assignment(-iou)
         ok = iou[r, c] >= iou_min
         r, c = r[ok], c[ok]
+        extra_scores.append(np.delete(i_s, c))
         n_match += len(r)
         n_conf_match += int((fs[r] >= CONFIDENT).sum())
         vis = fk[r, :, 2] >= CONFIDENT                                      # (M, 17)
         d = np.linalg.norm(fk[r, :, :2] - ik[c, :, :2], axis=2)             # (M, 17) px
         errors.append(d[vis])
     err = np.concatenate(errors) if errors else np.zeros(0)
+    extra = np.concatenate(extra_scores) if extra_scores else np.zeros(0)
     return {"frames": len(set(full) & set(int8)), "full_detections": n_full, "int8_detections": n_int8,
             "matched": n_match, "recall": n_match / max(n_full, 1), "precision": n_match / max(n_int8, 1),
             "confident_full_detections": n_conf, "recall_confident": n_conf_match / max(n_conf, 1),
+            "int8_unmatched": int(extra.size),
+            "int8_unmatched_score_median": float(np.median(extra)) if extra.size else None,
+            "int8_unmatched_confident": int((extra >= CONFIDENT).sum()),
             "keypoints_compared": int(err.size),
             "kp_error_median_px": float(np.median(err)) if err.size else None,
             "kp_error_p95_px": float(np.percentile(err, 95)) if err.size else None}
@@ -137,9 +145,10 @@ def check_cache(cache: Path, workdir: Path, n: int, conf: float) -> None:
 def tracking(kp: Path, workdir: Path) -> dict:
     """evaluate_pets.py on one keypoints file: the 'wmean tracked' run's CLEAR-MOD figures."""
     out = workdir / f"eval_{kp.stem}.json"
+    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
     subprocess.run([sys.executable, str(REPO / "benchmarks" / "evaluate_pets.py"), "--keypoints", str(kp),
                     "--workdir", str(workdir / f"eval_{kp.stem}"), "--json", str(out)], check=True,
-                   stdout=subprocess.DEVNULL)
+                   stdout=subprocess.DEVNULL, env=env)  # evaluate_pets.py runs the 'occpos' command
     r = json.loads(out.read_text())["runs"]["wmean tracked"]
     return {k: r[k] for k in ("MODA", "MODP", "precision", "recall")}
 
@@ -148,6 +157,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--full-keypoints", type=Path, help="cached full-model keypoints (yolo11n-pose, 1280x960, "
                     "conf 0.25, every frame); default: computed here")
+    ap.add_argument("--int8-keypoints", type=Path, help="int8 keypoints written by an earlier run of this script "
+                    "(reused when it exists, else written there)")
     ap.add_argument("--workdir", type=Path, default=REPO / "runs" / "int8", help="scratch folder (not committed)")
     ap.add_argument("--step", type=int, default=1, help="every N-th frame (the detection comparison; tracking "
                     "needs every frame: step 1)")
@@ -169,8 +180,9 @@ def main() -> int:
         res["full_inference_ms"] = 1e3 * run_model("yolo11n-pose", full, args.step, args.conf)
     elif args.check_frames:
         check_cache(full, args.workdir, args.check_frames, args.conf)
-    int8 = args.workdir / f"int8_step{args.step}.jsonl"
-    res["int8_inference_ms"] = 1e3 * run_model("yolo11n-pose-int8", int8, args.step, args.conf)
+    int8 = args.int8_keypoints or args.workdir / f"int8_step{args.step}.jsonl"
+    if args.int8_keypoints is None or not int8.is_file():
+        res["int8_inference_ms"] = 1e3 * run_model("yolo11n-pose-int8", int8, args.step, args.conf)
     res["detection"] = compare(read_frames(full), read_frames(int8), args.iou)
     if not args.no_tracking and args.step == 1:
         res["tracking"] = {"full": tracking(full, args.workdir), "int8": tracking(int8, args.workdir)}
