@@ -248,7 +248,8 @@ def report(res: dict) -> str:
                   f"- {b}: occpos pose {r['pose']['ms_per_frame']:.1f} ms/frame <= 0.6 x onnxruntime bare "
                   f"{ort:.1f} ms = {0.6 * ort:.1f} ms: {_verdict(r['pose']['ms_per_frame'] <= 0.6 * ort)}"
                   if ort else f"- {b}: pose ratio: onnxruntime not measured",
-                  f"- {b}: RTSP 10 frames/s p99 {p99} ms <= 250 and no growing backlog "
+                  f"- {b}: RTSP 10 frames/s p99 {p99 if p99 is None else round(p99)} ms <= 250 and no growing "
+                  "backlog "
                   f"(run of {res['duration_s']:g} s): "
                   + (_verdict(p99 <= TARGETS["rtsp10_p99_ms"] and r10["trend"]["grows"] is False)
                      if p99 is not None else "-")]
