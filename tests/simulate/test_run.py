@@ -226,3 +226,18 @@ def test_walks_start_and_stop_with_bounded_acceleration():
     assert speed.max() > 1.0                           # cruise above the mean speed to keep the timing
     assert accel.max() <= ACCEL * 1.05 + 1e-6
     assert res.visits[0]["start_frame"] == 250 and res.visits[0]["end_frame"] == 350  # 1 s + 4 m / 1 m/s
+
+
+@pytest.mark.parametrize(("convention", "body"), [("yolo", "yolo"), ("openpose", "coco"), ("anatomical", "coco")])
+def test_keypoints_record_the_detector_convention(tmp_path, convention, body):
+    """The keypoints JSONL names the simulated detector ('model'), so the estimator's ``auto`` default body is the
+    one of the convention simulated (a YOLO-like detector gets the yolo body and its box cue), as for the bundled
+    pose model's own output."""
+    import json
+
+    from occpos.estimate.body import default_convention
+
+    write_result(run_scene(scene(frames=3, detector=dict(ZERO, convention=convention))), tmp_path)
+    lines = (tmp_path / "irl.jsonl").read_text().splitlines()
+    assert {json.loads(x)["model"] for x in lines} == {f"occpos-simulate-{convention}"}
+    assert default_convention(tmp_path / "irl.jsonl") == body

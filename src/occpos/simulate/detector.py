@@ -82,6 +82,14 @@ class DetectorModel:
         return CONVENTIONS[self.convention]
 
     @property
+    def model_name(self) -> str:
+        """The ``model`` the simulated keypoints JSONL records ('occpos-simulate-<convention>'), so that
+        :func:`occpos.estimate.body.default_convention` picks the default body of the convention simulated ('yolo'
+        for ``yolo``, whose name contains it; 'coco' for ``openpose`` and ``anatomical``), as it does for the
+        bundled pose model's own output."""
+        return f"occpos-simulate-{self.convention}"
+
+    @property
     def scale(self) -> np.ndarray:
         """(17,) per-keypoint noise multipliers."""
         return DEFAULT_TYPE_SCALE if self.type_scale is None else np.asarray(self.type_scale, float)

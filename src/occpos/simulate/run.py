@@ -253,9 +253,10 @@ def _ghosts(cam: Camera, det: DetectorModel, ghost_body: Body, area: tuple[float
 
 
 def _frame_list(cam: Camera, sc: Scene, fi: np.ndarray, pi: np.ndarray, real: tuple, ghosts: tuple,
-                drop: np.ndarray, t_cam: np.ndarray, rng: np.random.Generator) -> list[FrameKeypoints]:
+                drop: np.ndarray, t_cam: np.ndarray, rng: np.random.Generator, model: str) -> list[FrameKeypoints]:
     """One camera's frames (dropped ones left out): the detected people of each frame (``real`` and ``ghosts``
-    = (keypoints, detected, score, bbox) grouped by frame ``fi`` / the ghosts' frames), in random order."""
+    = (keypoints, detected, score, bbox) grouped by frame ``fi`` / the ghosts' frames), in random order; each
+    frame records the detector's ``model`` name (keypoints JSONL ``model``: its keypoint convention)."""
     F = len(drop)
     kps, detected, score, bbox = real
     g_frame, gk, gd, gs, gb = ghosts
@@ -278,7 +279,7 @@ def _frame_list(cam: Camera, sc: Scene, fi: np.ndarray, pi: np.ndarray, real: tu
         if len(people) > 1:
             people = [people[j] for j in rng.permutation(len(people))]
         out.append(FrameKeypoints(frame=f, time=float(t_cam[f]), width=w, height=h, people=people,
-                                  source=cam.name))
+                                  source=cam.name, extra={"model": model}))
     return out
 
 
@@ -303,7 +304,8 @@ def _simulate_camera(ci: int, cam: Camera, sc: Scene, seed: int, det: DetectorMo
     drop = rng.random(F) < det.frame_drop
     jitter = det.time_jitter * rng.standard_normal(F) if det.time_jitter > 0 else np.zeros(F)
     t_cam = times + sc.time_offsets.get(cam.name, 0.0) + jitter
-    return _frame_list(cam, sc, fi, pi, (kps, detected, score, bbox), ghosts, drop, t_cam, rng), hmask
+    return _frame_list(cam, sc, fi, pi, (kps, detected, score, bbox), ghosts, drop, t_cam, rng,
+                       det.model_name), hmask
 
 
 def run_scene(scene: Scene | str | Path | dict, seed: int | None = None) -> SimResult:
