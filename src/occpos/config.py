@@ -204,6 +204,10 @@ class TrackConfig:
                                 "and a gate too tight starts duplicate tracks: MODA 0.90 instead of 0.95 on the "
                                 "simulated 1-1.5 m cameras without it); 0.10 m: the thesis' measured real-footage "
                                 "error (~8 cm) rounded up, the old meas_sigma_floor", ge=0)
+    recover: bool = p(True, "-", "recovery pass: a confirmed track that both passes left unmatched takes a free "
+                      "high-score detection near where it was last seen (within gate_metres; OC-SORT's "
+                      "observation-centric recovery, Cao et al. 2023) and restarts its motion there, instead of "
+                      "coasting while its person starts a duplicate track")
     max_coast: float = p(2.0, "s", "a lost track is predicted (coasts) this long, then deleted", ge=0)
     confirmed_first: bool = p(False, "-", "confirmed tracks take the high-score detections before tentative ones "
                               "(ByteTrack's order; measured neutral on PETS frames 0-399, see docs/multicamera.md)")

@@ -181,12 +181,12 @@ def test_reestimate_called_only_when_height_differs():
         calls.append((i, h))
         return make_estimate([1.5, 1.0], height=h)
 
-    tr.step(0, 0.0, [make_estimate([1.0, 1.0], height=1.75)], reestimate=re)
-    assert calls == []  # new track: no match, nothing to re-estimate
+    res = tr.step(0, 0.0, [make_estimate([1.0, 1.0], height=1.75)], reestimate=re)
+    assert calls == [(0, 1.60)] and res.estimates[0].height == 1.60  # a new track's height: re-estimated
     res = tr.step(1, DT, [make_estimate([1.0, 1.0], height=1.75)], reestimate=re)
-    assert calls == [(0, 1.60)] and res.estimates[0].height == 1.60
+    assert calls == [(0, 1.60)] * 2 and res.estimates[0].height == 1.60
     tr.step(2, 2 * DT, [make_estimate([1.0, 1.0], height=1.60)], reestimate=re)
-    assert len(calls) == 1  # same height: no second estimate
+    assert len(calls) == 2  # same height: no third estimate
 
 
 def test_height_kept_per_track(tmp_path):
@@ -361,3 +361,69 @@ def test_slow_error_is_added_to_rows_not_averaged():
     fast = 0.05 ** 2 - 0.03 ** 2                        # one estimate's frame-to-frame variance
     assert 0.03 ** 2 < plain[0, 0] < 0.03 ** 2 + 0.7 * fast  # the slow part kept whole, the fast part filtered down
     np.testing.assert_allclose(floored - plain, np.eye(2) * 0.01, atol=1e-12)
+
+
+def test_birth_position_is_at_the_new_tracks_height():
+    """A detection estimated at the default height whose own height measurement gives the new track another height
+    is re-estimated at it before the track starts: the filter never sees the jump between the default-height
+    position and the next ones (which the hint puts at the track's height) as velocity."""
+    from occpos.estimate.height import HeightFilter
+    from occpos.track.tracker import Tracker
+
+    cfg = Config()
+    tr = Tracker(cfg.track, cfg.height, height_factory=lambda: HeightFilter(cfg.height))
+
+    def re(i, h, s):  # the estimator's answer at the person's height: 0.4 m nearer the camera, as on PETS
+        return make_estimate([1.0, 1.0], height=h)
+
+    first = make_estimate([1.4, 1.0], height=1.75, height_measurement=1.59)
+    res = tr.step(0, 0.0, [first], reestimate=re)
+    assert res.estimates[0].height == pytest.approx(tr.tracks[0].height.height)
+    assert res.estimates[0].height < 1.7
+    assert tr.state(tr.tracks[0])[0][0] == pytest.approx(1.0)
+    for k in (1, 2):
+        tr.step(k, k * DT, [make_estimate([1.0, 1.0], height=1.59, height_measurement=1.59)], reestimate=re)
+    x, _ = tr.state(tr.tracks[0])
+    assert tr.tracks[0].confirmed and np.hypot(x[2], x[3]) < 0.05  # standing still: no spurious velocity
+
+
+def _known_height_track():
+    """A confirmed track of a standing person at (1, 1) m, estimated at its own height (the stage's hint); no
+    recovery pass (it would take the detection on its own)."""
+    tr = make_tracker(birth_hits=3, recover=False)
+    for k in range(10):
+        e = make_estimate([1.0, 1.0], sigma=0.04)
+        e.height_known = True
+        tr.step(k, k * DT, [e])
+    return tr
+
+
+@pytest.mark.parametrize(("slow_sd", "same_track"), [(0.0, False), (0.15, True)])
+def test_default_height_detection_is_gated_with_its_height_error(slow_sd, same_track):
+    """A detection whose height hint failed was estimated at the default height: it lies dH dxy/dH along the ray
+    from its track, which its slow part (the population height spread along the ray) carries, so the gate adds it.
+    Without a slow part the same offset (0.45 m) is outside the gate and starts a new track."""
+    from occpos.estimate.records import PersonEstimate
+
+    tr = _known_height_track()
+    cov_slow = np.diag([slow_sd ** 2, 1e-4])
+    e = PersonEstimate(xy=np.array([1.45, 1.0]), cov=np.eye(2) * 0.04 ** 2 + cov_slow, keypoints=np.zeros((17, 3)),
+                       score=0.9, n_used=12, height=1.75, frame=10, time=10 * DT, cov_slow=cov_slow)
+    res = tr.step(10, 10 * DT, [e])
+    assert (res.track_ids[0] == 1) is same_track
+
+
+@pytest.mark.parametrize("recover", [True, False])
+def test_lost_track_recovers_its_person_near_where_it_was_last_seen(recover):
+    """A person walking +x at 1 m/s whose detections jump 0.45 m back at frame 12 and stay there (a video that
+    dropped frames; an abrupt stop): the prediction runs on, the detection is outside its gate, but near where the
+    track was last seen. With the recovery pass the track keeps its person; without it the person starts a second
+    track while the first coasts on."""
+    tr = make_tracker(birth_hits=3, recover=recover)
+    ids = set()
+    for i in range(30):
+        x = 0.1 * i if i < 12 else 0.65
+        res = tr.step(i, i * DT, [make_estimate([x, 0.0], sigma=0.03)])
+        ids |= {r.track_id for r in res.rows}
+    assert (ids == {1}) is recover
+    assert len([t for t in tr.tracks if t.confirmed]) == (1 if recover else 2)

@@ -221,3 +221,15 @@ class KalmanBank:
         I_KH = _I4 - K @ H                                                         # (M, 4, 4)
         P = I_KH @ P @ I_KH.transpose(0, 2, 1) + K @ R @ K.transpose(0, 2, 1)
         self.x[rows], self.P[rows] = x, P
+
+    def reset(self, rows: np.ndarray, xy: np.ndarray, cov: np.ndarray, time: float) -> None:
+        """Restart the motion of ``rows`` (M,) at positions ``xy`` (M, 2) m with covariances ``cov`` (M, 2, 2) m^2 at
+        ``time`` s: velocity 0 with variance ``speed_sigma^2``, as a new row (:meth:`add`)."""
+        if len(rows) == 0:
+            return
+        self.x[rows] = 0.0
+        self.x[rows, :2] = xy
+        self.P[rows] = 0.0
+        self.P[rows, :2, :2] = cov
+        self.P[rows, 2, 2] = self.P[rows, 3, 3] = self.speed_sigma ** 2
+        self.time[rows] = float(time)

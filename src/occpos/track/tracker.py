@@ -8,10 +8,14 @@ One :meth:`Tracker.step` per frame (or per fused time window):
    + ``image_cost_weight`` x (1 - OKS) in the image; gated; Hungarian);
 3. pass 2 (ByteTrack, Zhang et al. 2022): detections with ``low_score <= score < high_score`` (partly hidden
    people score low) against the confirmed tracks left over from pass 1; low detections never start tracks;
-4. matched tracks are updated with ``R`` = the frame-to-frame part of the estimate's covariance (plus
+4. recovery (``track.recover``, OC-SORT's observation-centric recovery): a confirmed track seen in the previous
+   frame that both passes left unmatched may take a free first-pass detection near where it was last seen, and
+   restarts its motion there (its prediction failed: a turn, a video that dropped frames);
+5. matched tracks are updated with ``R`` = the frame-to-frame part of the estimate's covariance (plus
    ``meas_sigma_floor``^2 I) and feed their :class:`HeightFilter` with
-   ``estimate.height_measurement``; unmatched high detections start tentative tracks;
-5. life cycle: a tentative track is confirmed after ``birth_hits`` consecutive hits and deleted on its first
+   ``estimate.height_measurement``; unmatched high detections start tentative tracks, each at its new track's
+   height (re-estimated when its own height measurement gives the track another one);
+6. life cycle: a tentative track is confirmed after ``birth_hits`` consecutive hits and deleted on its first
    miss; a confirmed track that misses coasts on its prediction (rows flagged ``predicted``, covariance growing)
    until ``max_coast`` seconds after its last update, then is deleted; with an ``in_view`` test (the track
    pipeline gives one from the camera) a coasting track whose prediction leaves the image is deleted at once.
@@ -104,7 +108,8 @@ class StepResult:
 class _Measurements:
     """The frame's estimates as arrays: xy (N, 2) m; cov (N, 2, 2) m^2 = the frame-to-frame part of each
     estimate's covariance with ``meas_sigma_floor``^2 I added (= :meth:`Tracker._R` of each: the update); gate_cov
-    (N, 2, 2) m^2 the same with ``max(gate_sigma_floor, meas_sigma_floor)``^2 I instead (association); floor2 m^2."""
+    (N, 2, 2) m^2 the same with ``max(gate_sigma_floor, meas_sigma_floor)``^2 I instead, plus the slow part of
+    every estimate made at the population default height (association, see :meth:`of`); floor2 m^2."""
 
     xy: np.ndarray
     cov: np.ndarray
@@ -113,12 +118,22 @@ class _Measurements:
 
     @classmethod
     def of(cls, estimates: list[PersonEstimate], sigma_floor: float, gate_floor: float) -> _Measurements:
+        """The arrays of ``estimates``. Why the gate adds the slow part of a default-height estimate: the slow part
+        is mostly the person's height error along the rays, which cancels against a track only when the detection
+        was estimated at that track's own height (the stage's height hint; the update re-estimates a matched
+        detection at its track's height first). A detection whose hint failed (its keypoint box changed, e.g. an
+        arm swung out) was estimated at ``height.default``, and it lies ``(H_track - H_default) dxy/dH`` from the
+        track: the population height spread its slow part carries (PETS development frames 400-794: a person
+        ~1.59 m tall was estimated 0.42 m along the ray from his track, fell outside the fast-only gate and started
+        a duplicate track while the old one coasted for 2 s)."""
         n = len(estimates)
         floor2 = float(sigma_floor) ** 2
         gate2 = max(float(gate_floor) ** 2, floor2)
         xy = np.array([e.xy for e in estimates], float).reshape(n, 2)
         fast = np.array([e.fast_cov() for e in estimates], float).reshape(n, 2, 2)
-        return cls(xy, fast + floor2 * np.eye(2), fast + gate2 * np.eye(2), floor2)
+        other = np.array([0.0 if e.height_known else 1.0 for e in estimates]).reshape(n, 1, 1)
+        slow = np.array([e.slow_cov() for e in estimates], float).reshape(n, 2, 2)
+        return cls(xy, fast + floor2 * np.eye(2), fast + other * slow + gate2 * np.eye(2), floor2)
 
 
 @dataclass
@@ -153,6 +168,8 @@ class Track:
     cameras: str = ""               # the last matched (fused) estimate's contributing cameras
     cov_slow: np.ndarray = field(default_factory=lambda: np.zeros((2, 2)))  # m^2, the last estimate's slow part
     history: list[HistoryStep] = field(default_factory=list)
+    last_xy: np.ndarray = field(default_factory=lambda: np.zeros(2))  # m, the filtered position at the last update
+    last_P: np.ndarray = field(default_factory=lambda: np.zeros((2, 2)))  # m^2, its covariance
 
     @property
     def confirmed(self) -> bool:
@@ -210,6 +227,7 @@ class Tracker:
         self._last_time: float | None = None
         self.frames = 0
         self._last_frame_seen: int | None = None
+        self._recovered: set[int] = set()  # this frame's tracks matched by the recovery pass (tracks indices)
 
     def _R(self, est: PersonEstimate) -> np.ndarray:
         """(2, 2) measurement covariance of an estimate: the frame-to-frame part of its own
@@ -273,12 +291,16 @@ class Tracker:
         self.bank.predict_to(time)
         meas = _Measurements.of(estimates, self.cfg.meas_sigma_floor, self.cfg.gate_sigma_floor)
         matches, high = self._associate(estimates, meas)
+        recovered = self._recover(matches, high, meas, time) if self.cfg.recover else []
+        self._recovered = {k for k, _ in recovered}
+        matches += recovered
         track_ids = [-1] * len(estimates)
         self._update(frame, time, matches, estimates, meas, reestimate, track_ids)
         matched_tracks = {k for k, _ in matches}
         self._retire(time, matched_tracks, miss_evidence)
         matched_dets = {d for _, d in matches}
-        self._birth(frame, time, [d for d in high if d not in matched_dets], estimates, meas, track_ids)
+        self._birth(frame, time, [d for d in high if d not in matched_dets], estimates, meas, track_ids,
+                    reestimate)
         rows = [self._row(t, k, frame, time) for k, t in enumerate(self.tracks) if t.confirmed]
         self._last_frame_seen = frame
         self._last_time = float(time)
@@ -321,6 +343,39 @@ class Tracker:
         matches += self._match(rest, low, meas.xy, meas.gate_cov, estimates, prev)
         return matches, high
 
+    def _recover(self, matches: list[tuple[int, int]], high: list[int], meas: _Measurements, time: float
+                 ) -> list[tuple[int, int]]:
+        """Recovery pass (OC-SORT's observation-centric recovery, Cao et al. 2023, CVPR): the confirmed tracks that
+        were seen in the previous frame and that both passes left unmatched, against the first-pass detections
+        nobody took, gated around where each track was last *seen* (its filtered position at its last update, whose
+        covariance grows by ``speed_sigma`` x the time since: any walking speed,
+        :data:`occpos.track.kalman.INIT_SPEED_SIGMA`) instead of its prediction, and within ``gate_metres`` of it.
+        Only tracks lost in this very frame: their prediction just failed, while a track coasting for longer is
+        hidden or gone, and a detection near where it was last seen is more likely someone else (simulated
+        crossing, development seed 1: a one-frame detection 0.9 s after a person left revived their track, which
+        then coasted 2 s more). Why: a prediction fails where the motion model does (a young track's velocity
+        from 3 hits, a turn, a video that drops frames: PETS development frame 404, where every person jumps ~19 px,
+        4.7x the median frame-to-frame motion); the track then lost its person, who started a duplicate track while
+        the old one coasted on for ``max_coast``. A recovered track restarts its motion at the detection
+        (:meth:`KalmanBank.reset`) and keeps its id and height. -> (track index, detection index) pairs."""
+        cfg = self.cfg
+        matched = {k for k, _ in matches}
+        taken = {d for _, d in matches}
+        prev = self._last_frame_seen
+        lost = np.array([k for k, t in enumerate(self.tracks)
+                         if k not in matched and t.confirmed and t.last_frame == prev], int)
+        free = [d for d in high if d not in taken]
+        if len(lost) == 0 or not free:
+            return []
+        last = np.array([self.tracks[k].last_xy for k in lost], float)                  # (T, 2) m
+        dt = np.array([time - self.tracks[k].last_time for k in lost], float)            # (T,) s
+        grow = (self.bank.speed_sigma * np.maximum(dt, 0.0)) ** 2                        # (T,) m^2
+        P = np.array([self.tracks[k].last_P for k in lost], float) + grow[:, None, None] * np.eye(2)
+        d2 = mahalanobis2(last, P, meas.xy[free], meas.gate_cov[free])
+        dist = np.linalg.norm(meas.xy[free][None] - last[:, None], axis=-1)
+        cost, allowed = gated_cost(d2, dist, None, cfg.gate_mahalanobis, cfg.gate_metres, 0.0)
+        return [(int(lost[r]), free[c]) for r, c in assign(cost, allowed)]
+
     def _update(self, frame: int, time: float, matches: list[tuple[int, int]], estimates: list[PersonEstimate],
                 meas: _Measurements, reestimate: Reestimate | None, track_ids: list[int]) -> None:
         """Kalman update of the matched tracks (re-estimating a detection at its track's height first)."""
@@ -331,16 +386,10 @@ class Tracker:
             t = self.tracks[k]
             est = estimates[d]
             _feed_height(t.height, est)
-            if reestimate is not None and _measured(t.height) and (
-                    not math.isfinite(est.height) or abs(t.height.height - est.height) > _HEIGHT_TOL):
-                new = reestimate(d, float(t.height.height), float(t.height.sigma))
-                if new is not None:
-                    # what the new estimate did not measure, the first one may have (e.g. the stage's height
-                    # measurement for a method that does not measure)
-                    estimates[d] = est = dataclasses.replace(
-                        new, height_measurement=_first(new.height_measurement, est.height_measurement),
-                        keypoint_heights=_first(new.keypoint_heights, est.keypoint_heights))
-                    upd_z[m], upd_R[m] = np.asarray(est.xy, float).reshape(2), self._R(est)
+            new = self._at_track_height(t, d, est, reestimate)
+            if new is not None:
+                estimates[d] = est = new
+                upd_z[m], upd_R[m] = np.asarray(est.xy, float).reshape(2), self._R(est)
             t.last_frame, t.last_time = frame, float(time)
             t.keypoints, t.method, t.n_used, t.z = est.keypoints, est.method, int(est.n_used), float(est.z)
             t.cameras, t.cov_slow = est.cameras, est.slow_cov()
@@ -350,7 +399,11 @@ class Tracker:
             if not t.confirmed and t.hits >= self.cfg.birth_hits:
                 self._confirm(t)
             track_ids[d] = t.track_id
-        self.bank.update(upd_rows, upd_z, upd_R)
+        restart = np.array([k in self._recovered for k in upd_rows.tolist()], bool)
+        self.bank.update(upd_rows[~restart], upd_z[~restart], upd_R[~restart])
+        self.bank.reset(upd_rows[restart], upd_z[restart], upd_R[restart], time)
+        for k in upd_rows.tolist():
+            self.tracks[k].last_xy, self.tracks[k].last_P = self.bank.x[k, :2].copy(), self.bank.P[k, :2, :2].copy()
 
     def _retire(self, time: float, matched_tracks: set[int], miss_evidence: MissEvidence | None) -> None:
         """Life cycle of the unmatched tracks: tentative ones are deleted, confirmed ones coast until
@@ -388,19 +441,48 @@ class Tracker:
             self.bank.select(np.array(keep, int))
 
     def _birth(self, frame: int, time: float, born: list[int], estimates: list[PersonEstimate],
-               meas: _Measurements, track_ids: list[int]) -> None:
-        """Tentative tracks for the unmatched first-pass detections ``born`` (confirmed at once if birth_hits 1)."""
-        for d in born:
+               meas: _Measurements, track_ids: list[int], reestimate: Reestimate | None = None) -> None:
+        """Tentative tracks for the unmatched first-pass detections ``born`` (confirmed at once if birth_hits 1).
+
+        A detection whose height measurement gives the new track a height other than the one it was estimated at
+        is re-estimated at the track's height first, as :meth:`_update` does for a matched one: every position a
+        track's filter sees is then at the track's height. Otherwise the first position (at ``height.default``)
+        and the next ones (at the measured height) differ along the ray by ``dH dxy/dH``, which the filter took as
+        velocity (PETS development frames 400-794: 0.42 m between the first two frames of a 1.59 m person gave a
+        new track 3.3 m/s, its prediction lost the person two frames later and it coasted on for 2 s)."""
+        xy, cov = meas.xy[born].copy(), meas.cov[born].copy()
+        for m, d in enumerate(born):
             est = estimates[d]
             t = Track(height=self._height_factory(), first_frame=frame, first_time=float(time),
                       last_frame=frame, last_time=float(time), keypoints=est.keypoints, method=est.method,
-                      n_used=int(est.n_used), z=float(est.z), cameras=est.cameras, cov_slow=est.slow_cov())
+                      n_used=int(est.n_used), z=float(est.z), cameras=est.cameras)
             _feed_height(t.height, est)
+            new = self._at_track_height(t, d, est, reestimate)
+            if new is not None:
+                estimates[d] = est = new
+                xy[m], cov[m] = np.asarray(est.xy, float).reshape(2), self._R(est)
+            t.cov_slow = est.slow_cov()
+            t.last_xy, t.last_P = xy[m].copy(), cov[m].copy()
             if self.cfg.birth_hits <= 1:
                 self._confirm(t)
             self.tracks.append(t)
             track_ids[d] = t.track_id
-        self.bank.add(meas.xy[born], meas.cov[born], time)
+        self.bank.add(xy, cov, time)
+
+    def _at_track_height(self, t: Track, d: int, est: PersonEstimate, reestimate: Reestimate | None
+                         ) -> PersonEstimate | None:
+        """Detection ``d`` (estimate ``est``) re-estimated at track ``t``'s height when that is measured and differs
+        from the one ``est`` used by more than :data:`_HEIGHT_TOL`; None when not needed or not possible. What the
+        new estimate did not measure, the first one may have (e.g. the stage's height measurement for a method
+        that does not measure)."""
+        if reestimate is None or not _measured(t.height) or (
+                math.isfinite(est.height) and abs(t.height.height - est.height) <= _HEIGHT_TOL):
+            return None
+        new = reestimate(d, float(t.height.height), float(t.height.sigma))
+        if new is None:
+            return None
+        return dataclasses.replace(new, height_measurement=_first(new.height_measurement, est.height_measurement),
+                                   keypoint_heights=_first(new.keypoint_heights, est.keypoint_heights))
 
     def height_hint_filters(self, keypoints: np.ndarray) -> list[Any]:
         """(P, 17, 3) keypoints of this frame's people -> per person the height object (``height_factory``'s:
