@@ -223,8 +223,10 @@ def per_frame_rows(kp: Path, body: Path | None, method: str) -> list[dict]:
             e = (box_bottom_estimate(cam, p, frame=fk.frame, time=fk.time) if method == "box"
                  else est.estimate(p, cfg.height.default, cfg.height.default_sigma, frame=fk.frame, time=fk.time))
             if e is not None:
+                c = np.asarray(e.cov, float)
                 rows.append({"frame": fk.frame, "time": fk.time, "track_id": 1000 * fk.frame + j,
-                             "x": float(e.xy[0]), "y": float(e.xy[1]), "predicted": False})
+                             "x": float(e.xy[0]), "y": float(e.xy[1]), "predicted": False,
+                             "cov_xx": float(c[0, 0]), "cov_xy": float(c[0, 1]), "cov_yy": float(c[1, 1])})
     return rows
 
 
@@ -313,7 +315,8 @@ def evaluate(rows: list[dict], truth: dict, targets: set, hidden: dict) -> dict:
     sel = np.array([(int(f), int(g)) in hid for f, g in zip(m["frame"], m["gt"], strict=True)], bool)
     d_h = m["d"][sel]
     out = {k: res[k] for k in ("MODA", "MODP", "precision", "recall", "N_gt", "N_est") if k in res}
-    for k in ("mean_error", "median_error", "p90_error", "max_error", "MOTA", "IDSW", "IDF1"):
+    for k in ("mean_error", "median_error", "p90_error", "max_error", "MOTA", "IDSW", "IDF1", "coverage95",
+              "median_nees"):
         if k in res:
             out[k] = res[k]
     out["structure"] = error_structure(m, truth, CAMERA_CENTER)
@@ -323,6 +326,11 @@ def evaluate(rows: list[dict], truth: dict, targets: set, hidden: dict) -> dict:
                 "hidden_mean_error": float(np.mean(d_h)) if len(d_h) else float("nan"),
                 "hidden_MODP": float(np.mean(1 - d_h / GATE)) if len(d_h) else float("nan")})
     return out
+
+
+def _num(v: float | None, digits: int) -> str:
+    """A table number, 'n/a' when None (rows without a covariance)."""
+    return "n/a" if v is None else f"{v:.{digits}f}"
 
 
 def main() -> int:
@@ -387,12 +395,13 @@ def main() -> int:
     shared = {kind: shared_error(MATCH_ERRORS[i], MATCH_ERRORS[i + 3]) for i, kind in
               enumerate(("tracked", "tracked + RTS (offline)", "per-frame"))} if len(MATCH_ERRORS) == 6 else {}
     results["shared_error"] = {f"{args.method} vs box, {k}": v for k, v in shared.items()}
-    hdr = "| run | MODA | MODP | precision | recall | mean err (m) | hidden recall | hidden err (m) |"
-    lines = [hdr, "|" + "---|" * 8]
+    hdr = ("| run | MODA | MODP | precision | recall | mean err (m) | inside 95 % | median NEES | hidden recall | "
+           "hidden err (m) |")
+    lines = [hdr, "|" + "---|" * 10]
     for name, r in results["runs"].items():
         lines.append(f"| {name} | {r['MODA']:.3f} | {r['MODP']:.3f} | {r['precision']:.3f} | {r['recall']:.3f} | "
-                     f"{r.get('mean_error', float('nan')):.3f} | {r['hidden_recall']:.3f} | "
-                     f"{r['hidden_mean_error']:.3f} |")
+                     f"{r.get('mean_error', float('nan')):.3f} | {_num(r.get('coverage95'), 3)} | "
+                     f"{_num(r.get('median_nees'), 2)} | {r['hidden_recall']:.3f} | {r['hidden_mean_error']:.3f} |")
     lines += ["", f"Error structure (matched errors; slow = {SLOW_WINDOW}-frame moving average along each (track, "
               "person) pair, fast = the rest; mean |.| m):", "",
               "| run | mean err | pair offset | slow part | fast part | along-ray RMS | across-ray RMS | "
