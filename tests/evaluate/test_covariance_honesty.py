@@ -62,6 +62,9 @@ def pipeline(tmp_path_factory) -> tuple[dict, dict]:
 # Measured on this scene: at 2744a50 (before the geometry-aware covariance and the slow/fast split of issue 12) inside
 # 0.674, median NEES 4.39 over 482 matches (mean error 0.165 m): sigma ~2.1x too small. Now: inside 0.950, median
 # NEES 1.19, mean error 0.066 m; with sigma / 1.5: 0.743, 2.69; with sigma x 1.5: 0.994, 0.53 (both outside).
+# With the yolo body the simulated keypoints now select (their JSONL names the detector convention) and the
+# tracker's recovery pass: inside 0.938, median NEES 1.27, mean error 0.064 m, recall 0.984; sigma / 1.5: 0.714,
+# 2.85; sigma x 1.5: 0.994, 0.56.
 
 
 def test_pipeline_sigma_too_small_is_caught(pipeline):
@@ -91,8 +94,8 @@ def test_pipeline_covariance_is_honest(pipeline):
     assert in_band(r), (r["coverage95"], r["median_nees"])
 
 
-# the documented figures of this scene (docs/accuracy.md, "Low cameras"): mean error 0.066 m, recall 0.984
-DOCUMENTED_ERROR, DOCUMENTED_RECALL = 0.066, 0.984
+# the documented figures of this scene (docs/protocol.md, "Low cameras"): mean error 0.064 m, recall 0.984
+DOCUMENTED_ERROR, DOCUMENTED_RECALL = 0.064, 0.984
 
 
 def test_pipeline_accuracy_does_not_regress(pipeline):
