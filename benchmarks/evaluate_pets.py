@@ -5,7 +5,8 @@ Protocol:
 
 1. keypoints of the whole video from the bundled pose model at 1280x960 px (``--keypoints`` reuses a cached
    file; otherwise the model runs here, a few minutes on 2 cores) with ``conf = track.low_score`` so partly
-   hidden people reach the tracker's second pass; times = frame / 7 fps (PETS nominal rate);
+   hidden people reach the tracker's second pass; times = frame / 7 fps (PETS nominal rate), also for a cached
+   file (whose own times may come from the AVI header's 10 fps);
 2. body model fitted on frames 0-399 with the derived foot points as truth (``occpos body fit --truth``);
    where that command is not available the shipped default body model is used, and the output says so;
 3. ``occpos track --keypoints`` on frames 400-794 (the method under test, and ``--method box``: the naive
@@ -151,11 +152,15 @@ def ensure_keypoints(path: Path | None, workdir: Path) -> Path:
 
 
 def subset(src: Path, dst: Path, frames: tuple[int, int]) -> Path:
+    """The frames ``frames`` (inclusive) of keypoints JSONL ``src`` -> ``dst``, each with time = frame / FPS (the
+    protocol's time base: a cache written by ``occpos pose vtest.avi`` carries the AVI header's wrong 10 fps)."""
     with open(src) as fi, open(dst, "w") as fo:
         for line in fi:
-            f = json.loads(line)["frame"]
+            obj = json.loads(line)
+            f = obj["frame"]
             if frames[0] <= f <= frames[1]:
-                fo.write(line)
+                obj["time"] = round(f / FPS, 6)
+                fo.write(json.dumps(obj, separators=(",", ":")) + "\n")
     return dst
 
 
