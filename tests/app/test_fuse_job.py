@@ -148,15 +148,16 @@ def _wait_subscribed(out: Path, timeout=5.0):
 def test_live_equals_offline(scene, broker, tmp_path):
     from occpos.app.edge_node import run_node
     from occpos.camera.model import Camera
-    from occpos.estimate.body import BodyModel
+    from occpos.estimate.body import BodyModel, default_convention
 
     folder, cams, kps, _ = scene
     cfg = _file_clock(Config())
     assert _fuse_cli(cams, kps, tmp_path / "offline", "--fps", str(FPS)) == 0
     th, stop, result = _start_aggregator(broker.url, tmp_path / "live", cfg, expected=["c1", "c2", "c3"])
     _wait_subscribed(tmp_path / "live")
-    body = BodyModel.default()
-    nodes = [threading.Thread(target=run_node, args=(Camera.load(c), k, broker.url, cfg, body),
+    # the body `fuse` picks for these keypoints (their JSONL names the simulated detector's convention)
+    nodes = [threading.Thread(target=run_node, args=(Camera.load(c), k, broker.url, cfg,
+                                                     BodyModel.default(default_convention(k))),
                               kwargs={"speed": 5.0}) for c, k in zip(cams, kps, strict=True)]
     _run_to_end(nodes, th, stop, settle=0.5)
     assert result["received"] == 3 * 50
