@@ -214,3 +214,42 @@ def test_credentials_never_leak():
     with pytest.raises(SourceError) as exc:
         open_source("rtsp://admin:secret@127.0.0.1:9/h264", **FAST)
     assert "secret" not in str(exc.value) and "admin" not in str(exc.value)
+
+
+def test_rtsp_frames_delivered_during_a_stall_keep_their_capture_time(rtsp_server):
+    """A frozen camera whose buffered frames trickle in (measured: frames captured before a 12 s freeze arrived 5 s
+    and 10 s into it, stamped as current before occpos.sources.stream_clock): every frame's capture time is at
+    most its arrival, frames arriving in the freeze are stamped from before it, and after the freeze the stamps
+    are current again."""
+    src = open_source(rtsp_server.url, **dict(FAST, read_timeout=5.0))
+    got: list[tuple[float, float]] = []  # (arrival wall clock, capture_time)
+
+    def run():
+        for f in src:
+            got.append((time.time(), f.capture_time))
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    try:
+        deadline = time.monotonic() + 10
+        while len(got) < 5 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        rtsp_server.proc.send_signal(signal.SIGSTOP)
+        t_stop = time.time()
+        time.sleep(8.0)
+        rtsp_server.proc.send_signal(signal.SIGCONT)
+        t_cont = time.time()
+        deadline = time.monotonic() + 15
+        while not any(a > t_cont + 1.0 for a, _ in got) and time.monotonic() < deadline:
+            time.sleep(0.05)
+    finally:
+        src.close()
+    assert len(got) >= 5
+    assert all(c <= a + 1e-6 for a, c in got)
+    stamps = [c for _, c in got]
+    assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False))
+    during = [(a, c) for a, c in got if t_stop + 1.0 < a < t_cont]
+    assert all(c < t_stop + 0.5 for _, c in during), during  # old data are never stamped as current
+    after = [(a, c) for a, c in got if a > t_cont + 1.0]
+    assert after and all(a - c < 1.0 for a, c in after[-3:])
+    assert src.stats.late >= len(during)

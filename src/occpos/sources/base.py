@@ -66,6 +66,9 @@ class SourceStats:
             queue was full, or stale (below).
         stale: frames dropped right after a live (re)connection because FFmpeg had buffered them while probing
             the stream (they would carry wrong wall-clock stamps); included in ``dropped``.
+        late: live frames delivered more than 0.5 s after their capture (a stalled camera or network delivering
+            what it had buffered): stamped with their capture time from the stream's time stamps
+            (:mod:`occpos.sources.stream_clock`), not their arrival.
         reconnects: successful reconnections of a live stream after it was lost.
         gap_s: total seconds without frames while a live stream was down (last frame before the loss to the
             first frame after the reconnection), summed over all outages.
@@ -79,6 +82,7 @@ class SourceStats:
     delivered: int = 0
     dropped: int = 0
     stale: int = 0
+    late: int = 0
     reconnects: int = 0
     gap_s: float = 0.0
     connected: bool = True

@@ -22,6 +22,9 @@ outage must be visible):
   can raise an alarm and exit 4); ``reconnect=False`` ends the iteration cleanly at the first loss;
 * a stream whose resolution changes across a reconnection raises SourceError (the calibration no longer holds).
 
+* a frame that arrives late (a stalled camera or network delivering what it had buffered) keeps the capture time
+  its stream time stamp gives (:class:`~occpos.sources.stream_clock.StreamClock`), not its arrival time, so its
+  age shows in the latency; more than 0.5 s late is counted in ``stats.late`` and warned;
 * after each (re)connection the frames FFmpeg buffered while probing the stream (~0.5 s, read back-to-back)
   are dropped as stale (``stats.stale``, also in ``stats.dropped``) so that every delivered frame's wall-clock
   stamp is close to its capture time (live policy only; ``live=False`` delivers them).
@@ -42,6 +45,7 @@ import numpy as np
 
 from occpos.errors import SourceError
 from occpos.sources.base import FrameSource, log, quiet_opencv, wall_clock
+from occpos.sources.stream_clock import StreamClock
 
 URL_SCHEMES = ("rtsp", "rtsps", "rtmp", "http", "https")
 _FFMPEG_OPTIONS_ENV = "OPENCV_FFMPEG_CAPTURE_OPTIONS"
@@ -152,8 +156,11 @@ class LiveSource(FrameSource):
         self.size = (int(first.shape[1]), int(first.shape[0]))
         self.fps = self._read_fps(cap)
         self._pending: np.ndarray | None = None
+        self._pending_pts = float("nan")
+        self._clock = StreamClock()
+        self._late_run = 0
         self._resume_attempt = 0
-        self._connected(first)
+        self._connected(first, self._pts(cap))
         self._last_frame = time.monotonic()
         self._start()
 
@@ -215,9 +222,21 @@ class LiveSource(FrameSource):
         self._settling = False
         return False
 
-    def _connected(self, image: np.ndarray) -> None:
-        """A (re)connection's first frame: keep it pending and start settling (live policy only)."""
-        self._pending = self._to_bgr(image)
+    @staticmethod
+    def _pts(cap) -> float:  # noqa: ANN001 - cv2.VideoCapture or a test double
+        """The stream time stamp (s) of the frame just read, NaN where the capture has none."""
+        import cv2
+
+        try:
+            return float(cap.get(cv2.CAP_PROP_POS_MSEC)) / 1000.0
+        except Exception:  # a capture double without get(), a driver without the property
+            return float("nan")
+
+    def _connected(self, image: np.ndarray, pts: float) -> None:
+        """A (re)connection's first frame: keep it pending and start settling (live policy only); a new stream
+        time line."""
+        self._pending, self._pending_pts = self._to_bgr(image), pts
+        self._clock.reset()
         self._settling, self._settle_count = self.live, 0
         self._prev_read = time.monotonic()
 
@@ -229,12 +248,12 @@ class LiveSource(FrameSource):
                 image, self._pending = self._pending, None
                 if self._stale(self._prev_read, True):
                     continue
-                return self._deliver(image)
+                return self._deliver(image, self._pending_pts)
             ok, image = self._cap.read()
             if ok and image is not None:
                 if self._stale(time.monotonic(), False):
                     continue
-                return self._deliver(self._to_bgr(image))
+                return self._deliver(self._to_bgr(image), self._pts(self._cap))
             self._cap.release()
             self._cap = None
             self.stats.connected = False
@@ -245,7 +264,8 @@ class LiveSource(FrameSource):
             log.warning("%s: stream lost after frame %d; reconnecting", self.name, self._index - 1)
         return None
 
-    def _deliver(self, image: np.ndarray) -> tuple[np.ndarray, float]:
+    def _deliver(self, image: np.ndarray, pts: float) -> tuple[np.ndarray, float]:
+        """(image, capture wall clock s): the stream clock's stamp (its arrival time where the stream has none)."""
         now = time.monotonic()
         if self._resume_attempt:
             gap = now - self._last_frame
@@ -253,7 +273,15 @@ class LiveSource(FrameSource):
             log.warning("%s: reconnected (attempt %d); %.2f s without frames", self.name, self._resume_attempt, gap)
             self._resume_attempt = 0
         self._last_frame = now
-        return image, wall_clock()
+        arrived = wall_clock()
+        captured, late = self._clock.stamp(pts, arrived)
+        if late:
+            self.stats.late += 1
+            if not self._late_run:
+                log.warning("%s: frames arrive late (this one was captured %.2f s before it arrived): stamped with "
+                            "their capture time", self.name, arrived - captured)
+        self._late_run = self._late_run + 1 if late else 0
+        return image, captured
 
     def _reconnect(self) -> bool:
         """Reopen with exponential backoff until a frame arrives (True), close() (False) or max_downtime."""
@@ -278,7 +306,7 @@ class LiveSource(FrameSource):
                     self.stats.connected = True
                     self._resume_attempt = attempt  # the gap is logged and counted at the first delivered frame
                     self._cap = cap
-                    self._connected(image)
+                    self._connected(image, self._pts(cap))
                     return True
                 cap.release()
             wait = delay
