@@ -86,6 +86,8 @@ def test_track_keypoints_with_zones_matches_zones_check(walk, tmp_path, capsys):
     assert [e["state"] for e in events][-1] == "fault" and events[-1]["reason"].startswith("stopped")
     assert all(e["decision_time"] > 1.6e9 for e in events)  # wall clock
     assert len(_states(out / "zone_states.csv")) == 100  # every frame decided, also those without rows
+    outputs = json.loads((out / "summary.json").read_text())["outputs"]
+    assert outputs["events"] == str(out / "events.jsonl") and outputs["zone_states"] == str(out / "zone_states.csv")
 
 
 def test_track_zone_errors(walk, tmp_path, capsys):

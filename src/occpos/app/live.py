@@ -124,6 +124,15 @@ class LiveSink(SinkBase):
         for c in self.consumers:
             c.update(lf)
 
+    def outputs(self) -> dict[str, str]:
+        """What the consumers wrote or serve (summary.json ``outputs``): those with a ``files()`` method."""
+        out: dict[str, str] = {}
+        for c in self.consumers:
+            files = getattr(c, "files", None)
+            if callable(files):
+                out.update(files())
+        return out
+
     def close(self) -> None:
         with contextlib.ExitStack() as stack:  # every consumer closed, even when one fails
             for c in self.consumers:

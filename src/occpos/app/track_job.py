@@ -676,7 +676,8 @@ def run_track(job: TrackJob) -> dict:
         raise stats.error
     if stats.interrupted:
         raise OccposError(f"{stats.frames} frames (last {stats.last}), wrote "
-                          f"{', '.join(sorted(set(summary['outputs'].values())))} and {outdir / 'summary.json'}",
+                          f"{', '.join(sorted({v for k, v in summary['outputs'].items() if k != 'web_console'}))} and "
+                          f"{outdir / 'summary.json'}",
                           EXIT_INTERRUPTED)
     _check_published(summary["publish"])
     return summary

@@ -319,6 +319,11 @@ class ZoneLive:
             self._publish(FrameResult(), now)
         log.info("zones: active set now %s", ", ".join(self._active) or "(none)")
 
+    def files(self) -> dict[str, str]:
+        """events.jsonl and zone_states.csv (summary.json ``outputs``)."""
+        events, states = self.writer.outputs()
+        return {"events": str(events), "zone_states": str(states)}
+
     def close(self) -> None:
         """Every zone to fault ('stopped', or 'backend: ...' when an exception is ending the job), then stop the
         watchdog, close the outputs and the files. Idempotent."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import socket
 
 import pytest
@@ -48,7 +49,9 @@ def test_web_config_ranges(tmp_path, small, capsys):
     assert "web.jpeg_quality: expected a whole number in [1, 100]" in capsys.readouterr().err
 
 
-def test_a_run_with_the_console_ends_cleanly(small, capsys):
+def test_a_run_with_the_console_ends_cleanly(small, tmp_path, capsys):
     assert main([*small, "--web", "127.0.0.1:0", "--realtime"]) == 0
     err = capsys.readouterr().err
     assert "occpos: web console at http://127.0.0.1:" in err and "(read-only)" in err
+    url = json.loads((tmp_path / "out" / "summary.json").read_text())["outputs"]["web_console"]
+    assert url.startswith("http://127.0.0.1:") and url in err  # summary.json says where it served

@@ -52,6 +52,7 @@ class WebConsumer:
         self._snap: Snapshot | None = None
         self._scene = scene_json(cameras, zones, cfg.trail_s, cfg.map_range)
         self.server: Any = None  # occpos.app.web.server.WebServer, stopped by close()
+        self.url: str | None = None  # where it served (set when the server started)
 
     # ---------------------------------------------------------------- job thread
     def update(self, frame: LiveFrame) -> None:
@@ -72,6 +73,10 @@ class WebConsumer:
         if feed is None:
             feed = self.feeds[name] = VideoFeed(self.cameras[name], self.cfg.jpeg_quality)
         feed.put(VideoFrame(seq, frame.image, tuple(frame.rows)))
+
+    def files(self) -> dict[str, str]:
+        """The console's URL while it serves (summary.json ``outputs.web_console``)."""
+        return {"web_console": self.url} if self.url else {}
 
     def close(self) -> None:
         """Stop the streams and the server (idempotent: the job's exit stack and its live sink both call it)."""

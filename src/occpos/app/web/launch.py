@@ -41,6 +41,7 @@ def open_console(spec: str, cfg: WebConfig, cameras: list[Camera], zones: Any = 
     server = WebServer(console, addr)
     console.server = server
     server.start()
+    console.url = server.url
     mode = "writes need the token of web.token_file" if token else "read-only"
     print(f"occpos: web console at {server.url} ({mode})", file=sys.stderr, flush=True)
     return console
