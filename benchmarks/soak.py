@@ -538,7 +538,9 @@ def _summary(path: Path) -> dict:
 
 
 def message_accounting(soak: Soak, agg: dict) -> dict:
-    """Per camera: acknowledged by its nodes, taken in by the synchroniser, lost (the difference)."""
+    """Per camera: acknowledged by its nodes, taken in by the synchroniser, lost (the difference); expired:
+    queued by a node longer than ``mqtt.max_backlog_age`` at a reconnection, never sent (sent - delivered -
+    undelivered of the node's line), so neither delivered nor lost."""
     sync = agg.get("sync", {})
     out = {}
     for k in range(soak.cfg.cameras):
@@ -548,7 +550,8 @@ def message_accounting(soak: Soak, agg: dict) -> dict:
         pushed = int(sync.get("pushed", {}).get(cam, 0))
         out[cam] = {"expected": round(soak.cfg.seconds * soak.cfg.node_fps),  # less: a node started late
                     "sent": sum(c["sent"] for c in counts), "delivered": delivered,
-                    "undelivered": sum(c["undelivered"] + c["dropped"] for c in counts), "received": pushed,
+                    "undelivered": sum(c["undelivered"] + c["dropped"] for c in counts),
+                    "expired": sum(c["sent"] - c["delivered"] - c["undelivered"] for c in counts), "received": pushed,
                     "duplicates": int(sync.get("duplicate", {}).get(cam, 0)),
                     "restarts": int(sync.get("restarts", {}).get(cam, 0)), "lost": delivered - pushed}
     return out
@@ -575,6 +578,14 @@ def report(soak: Soak, rows: list[tuple[float, float, str]], frames: list[tuple[
           {c: m["lost"] for c, m in msgs.items()}, all(m["lost"] == 0 for m in msgs.values()))
     check("messages not acknowledged by the broker", {c: m["undelivered"] for c, m in msgs.items()},
           all(m["undelivered"] == 0 for m in msgs.values()))
+    # expiry happens at reconnections only: at most what a node produced from the disconnection to the
+    # reconnection (the broker's downtime plus the reconnect backoff, mqtt.reconnect_max, plus 5 s of slack)
+    from occpos.config import Config
+
+    n_broker = sum(f.name == "broker_restart" for f in soak.faults)
+    bound = round(n_broker * cfg.node_fps * (cfg.down_s() + Config().mqtt.reconnect_max + 5.0))
+    check(f"messages expired at reconnections (<= {bound}: {n_broker} broker restarts)",
+          {c: m["expired"] for c, m in msgs.items()}, all(0 <= m["expired"] <= bound for m in msgs.values()))
     check(f"node restarts counted ({last}: {n_restarts}, others 0)", {c: m["restarts"] for c, m in msgs.items()},
           all(m["restarts"] == (n_restarts if c == last else 0) for c, m in msgs.items()))
     dropped = agg.get("dropped", {})
@@ -582,10 +593,13 @@ def report(soak: Soak, rows: list[tuple[float, float, str]], frames: list[tuple[
     check("bad messages counted per kind (sent == dropped)", {"sent": bad, "dropped": dropped},
           soak.burst.get("unacknowledged", 0) == 0 and all(dropped.get(k, -1) == v for k, v in bad.items()))
     faults = []
-    for f in soak.faults:
+    for k, f in enumerate(soak.faults):
         rec = recoveries(f, rows, frames, last)
+        # the standing lag after the fault: rows seen from its end to the next fault (median capture -> seen)
+        nxt = soak.faults[k + 1].start if k + 1 < len(soak.faults) else float("inf")
+        lag = _median([a - t for a, t, _ in rows if f.end <= a < nxt])
         faults.append({"name": f.name, "at_s": round(f.at, 1), "duration_s": round(f.end - f.start, 2),
-                       **f.detail, **rec})
+                       **f.detail, **rec, "row_lag_s": lag})
         for key in RECOVERY_JUDGED[f.name]:
             check(f"{f.name} at {f.at:.0f} s: recovery {key[:-2]} <= {cfg.max_recovery_s:g} s", rec[key],
                   rec[key] is not None and rec[key] <= cfg.max_recovery_s)
@@ -634,11 +648,12 @@ def print_report(r: dict) -> None:
                   f"({v['growth']:+.1%})")
     for cam, m in r["messages"].items():
         print(f"  {cam}: {m['sent']} of {m['expected']} frames published, {m['delivered']} acknowledged, "
-              f"{m['received']} received, lost {m['lost']}, duplicates {m['duplicates']}, restarts {m['restarts']}")
+              f"{m['received']} received, lost {m['lost']}, expired {m['expired']}, duplicates {m['duplicates']}, "
+              f"restarts {m['restarts']}")
     print(f"  bad messages sent {r['bad_messages']}; aggregator dropped {r['aggregate']['dropped']}")
     for f in r["faults"]:
         print(f"  fault {f['name']:15s} at {f['at_s']:7.1f} s ({f['duration_s']:.1f} s): recovery aggregate "
-              f"{f['aggregate_s']} s, track {f['track_s']} s")
+              f"{f['aggregate_s']} s, track {f['track_s']} s; then row lag {f['row_lag_s']} s (median)")
     print(f"  latency capture -> seen (median, s): {r['latency_s']}; gaps over 1 s (start, length): {r['gaps_s']}")
     for c in r["criteria"]:
         print(f"  {'PASS' if c['pass'] else 'FAIL'}  {c['name']}: {json.dumps(c['value'], default=str)[:200]}")

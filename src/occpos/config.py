@@ -294,6 +294,10 @@ class MqttConfig:
     reconnect_max: float = p(10.0, "s", "longest reconnect delay", gt=0)
     max_message_bytes: int = p(1_000_000, "bytes", "larger messages are dropped and counted", ge=1)
     camera_timeout: float = p(2.0, "s", "a camera silent this long is reported as stale", gt=0)
+    max_backlog_age: float = p(2.0, "s", "publisher: at each reconnection to the broker, QoS 1/2 messages held in "
+                               "the client's queue longer than this are not sent and are counted as 'expired' "
+                               "(stale live data: the aggregator would drop them as late, or fuse windows long "
+                               "past while fresh frames wait); 0 = send everything queued (recordings)", ge=0)
     flush_timeout: float = p(5.0, "s", "publisher: at the end, wait this long for the broker to acknowledge the "
                              "messages still queued (across reconnections); what is left is counted undelivered",
                              ge=0, le=3600)

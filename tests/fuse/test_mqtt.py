@@ -185,11 +185,29 @@ def test_survives_broker_restart(broker):
         sub.close()
 
 
+def _publishing(pub: EstimatePublisher, period: float, live_clock: bool) -> tuple[threading.Event, threading.Thread]:
+    """A thread publishing frames 0, 1, ... every ``period`` s (capture time: wall clock, or frame * period)
+    until the returned event is set."""
+    stop = threading.Event()
+
+    def loop() -> None:
+        k = 0
+        while not stop.is_set():
+            pub.publish(k, time.time() if live_clock else k * period, [])
+            k += 1
+            time.sleep(period)
+
+    th = threading.Thread(target=loop)
+    th.start()
+    return stop, th
+
+
 def test_no_message_lost_across_a_broker_restart(persistent_broker):
     """QoS 1, broker persistence and the aggregator's persistent session: a node publishing at 50 Hz through a
     broker restart loses nothing, neither the messages published while the broker was down (queued by the
     node, sent on reconnection) nor those in flight at the restart (the broker keeps the session's queue)."""
     cfg = _cfg()
+    cfg.max_backlog_age = 0.0  # send everything queued (the default expires what waited > 2 s: test below)
     b = persistent_broker
     sub = Subscriber(b.url, "occpos/+/people", cfg, session="restart-test")
     pub = EstimatePublisher(b.url, "camR", cfg, wait_connected=5)
@@ -197,17 +215,7 @@ def test_no_message_lost_across_a_broker_restart(persistent_broker):
     try:
         assert sub.wait_connected(5)
         time.sleep(0.3)  # SUBACK
-        stop = threading.Event()
-
-        def publish_loop():
-            k = 0
-            while not stop.is_set():
-                pub.publish(k, k / 50, [])
-                k += 1
-                time.sleep(0.02)
-
-        th = threading.Thread(target=publish_loop)
-        th.start()
+        stop, th = _publishing(pub, 0.02, live_clock=False)
         time.sleep(1.0)
         b.restart(down_s=0.7)
         time.sleep(1.5)
@@ -220,6 +228,46 @@ def test_no_message_lost_across_a_broker_restart(persistent_broker):
         assert pub.connection.disconnects >= 1 and sub.connection.connects >= 2
         assert pub.dropped == 0 and pub.sent > 100
         assert got == set(range(pub.sent)), f"lost frames {sorted(set(range(pub.sent)) - got)}"
+    finally:
+        pub.close()
+        sub.close()
+
+
+def test_stale_backlog_expires_at_reconnection(persistent_broker):
+    """Issue 17 soak: after a broker outage paho sent the node's whole queue at once, oldest first, and the
+    aggregator spent seconds on frames of the outage while the fresh ones waited (lag growing per restart under
+    load). With mqtt.max_backlog_age, what waited longer is taken out of the queue at the reconnection and
+    counted as expired, never as delivered; everything else still arrives (QoS 1, persistent session)."""
+    cfg = _cfg()
+    cfg.max_backlog_age = 0.5
+    b = persistent_broker
+    sub = Subscriber(b.url, "occpos/+/people", cfg, session="expiry-test")
+    pub = EstimatePublisher(b.url, "camE", cfg, wait_connected=5)
+    got: dict[int, float] = {}  # frame -> arrival - send time (s)
+
+    def collect(wait: float) -> None:
+        for r in sub.get_batch(wait):
+            m = decode_estimates(r.payload)
+            got.setdefault(m.frame, r.received - m.sent)
+    try:
+        assert sub.wait_connected(5)
+        time.sleep(0.3)  # SUBACK
+        stop, th = _publishing(pub, 0.05, live_clock=True)
+        time.sleep(0.8)
+        b.restart(down_s=2.0)  # ~40 messages queued by the node, most of them > 0.5 s old at the reconnection
+        time.sleep(1.5)
+        stop.set()
+        th.join(5)
+        assert pub.flush(10)
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and len(got) < pub.delivered:
+            collect(0.1)
+        assert pub.connection.disconnects >= 1
+        assert pub.expired >= 20, (pub.expired, pub.sent)  # 2 s down at 20 Hz, minus the last 0.5 s
+        assert pub.delivered + pub.expired == pub.sent and pub.undelivered == 0 and pub.dropped == 0
+        assert len(got) == pub.delivered, "everything not expired arrives (QoS 1, persistent session)"
+        # before the fix the queued frames arrived 2-2.5 s after they were sent
+        assert max(got.values()) < cfg.max_backlog_age + 1.0, sorted(got.values())[-5:]
     finally:
         pub.close()
         sub.close()

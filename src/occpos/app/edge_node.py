@@ -112,7 +112,8 @@ def run_node(camera: Camera, keypoints: str | Path, url: str, cfg: Config, body:
     ``wait_connected`` (s): no connection to the broker by then is a :class:`SourceError` (exit 4; nothing is
     published). Returns publish counters: ``sent`` (handed to the MQTT client), ``delivered`` (acknowledged by
     the broker; QoS 0: written), ``undelivered`` (sent but not acknowledged within ``mqtt.flush_timeout`` s of
-    the end: lost), ``dropped`` (refused: QoS 0 while disconnected, client queue full).
+    the end: lost), ``expired`` (queued longer than ``mqtt.max_backlog_age`` s at a reconnection: not sent,
+    see :class:`EstimatePublisher`), ``dropped`` (refused: QoS 0 while disconnected, client queue full).
     """
     inject: dict[int, list[bytes]] = {}
     for k, b in extra_payloads:
@@ -167,7 +168,7 @@ def run_node(camera: Camera, keypoints: str | Path, url: str, cfg: Config, body:
     finally:
         pub.close()
     return {"camera": camera.name, "frames": frames, "sent": pub.sent, "delivered": pub.delivered,
-            "undelivered": pub.undelivered, "dropped": pub.dropped, "bytes": pub.bytes}
+            "undelivered": pub.undelivered, "expired": pub.expired, "dropped": pub.dropped, "bytes": pub.bytes}
 
 
 def _release(pub: EstimatePublisher, held: list[tuple[float, int, bytes]], until: float, sleep: bool = False) -> None:

@@ -227,9 +227,18 @@ class EstimatePublisher:
     connected, across any number of reconnections; :meth:`close` waits up to ``mqtt.flush_timeout`` s for the
     broker to acknowledge them. QoS 0 messages sent while disconnected are dropped.
 
+    **Expiry at reconnection** (``mqtt.max_backlog_age`` s, 0 = off): paho sends its whole queue at once when it
+    reconnects, oldest first, so after a broker outage the aggregator first receives seconds of frames it can
+    only drop as late or fuse into windows long past (measured: ~140 per camera after a 9 s outage, seconds of
+    aggregator work under load while the fresh frames wait). At each reconnection, before paho sends anything,
+    the messages held longer than that are taken out of its queue and counted in :attr:`expired`: never sent,
+    never counted as delivered (a QoS 1 "nothing lost" check compares against :attr:`delivered` and reports
+    :attr:`expired` beside it). Fresh messages keep QoS 1 as before.
+
     Counters: :attr:`sent` handed to paho, :attr:`delivered` acknowledged by the broker (QoS 0: written to the
-    socket), :attr:`dropped` refused before that (QoS 0 while disconnected, paho's queue full, ...);
-    :attr:`undelivered` = sent - delivered (after :meth:`close`: lost).
+    socket), :attr:`expired` taken back at a reconnection (above), :attr:`dropped` refused before that (QoS 0
+    while disconnected, paho's queue full, ...); :attr:`undelivered` = sent - delivered - expired (after
+    :meth:`close`: lost).
     """
 
     def __init__(self, url: str, camera: str, cfg: MqttConfig, *, username: str | None = None,
@@ -247,13 +256,16 @@ class EstimatePublisher:
         self.sent = 0
         self.delivered = 0
         self.dropped = 0
+        self.expired = 0
         self.bytes = 0
+        self.max_backlog_age = float(cfg.max_backlog_age)
+        self._queued_at: dict[int, float] = {}  # mid -> monotonic s when handed to paho (expiry on; QoS > 0)
         self._conn = _Connection(f"publisher {camera}")
         self._client = _client(f"occpos-node-{camera}-{os.getpid()}-{id(self) & 0xFFFF:x}", cfg,
                                username if username is not None else self.url.username,
                                password if password is not None else self.url.password,
                                TlsFiles.resolve(cfg, tls_ca, tls_cert, tls_key), self.url)
-        self._client.on_connect = self._conn.on_connect
+        self._client.on_connect = self._on_connect
         self._client.on_disconnect = self._conn.on_disconnect
         self._client.on_publish = self._on_publish
         _start(self._client, self.url, cfg, self._conn.name)
@@ -262,6 +274,35 @@ class EstimatePublisher:
 
     def _on_publish(self, client: Any, userdata: Any, mid: int, rc: Any = None, properties: Any = None) -> None:
         self.delivered += 1  # paho's thread: the broker's PUBACK (QoS 1), PUBCOMP (QoS 2), or written (QoS 0)
+        self._queued_at.pop(mid, None)  # under paho's message lock (see publish_payload)
+
+    def _on_connect(self, client: Any, userdata: Any, flags: Any, rc: Any, properties: Any = None) -> None:
+        self._conn.on_connect(client, userdata, flags, rc, properties)
+        if not getattr(rc, "is_failure", False) and self._queued_at:
+            n = self._expire(time.monotonic() - self.max_backlog_age)
+            if n:
+                log.warning("publisher %s: %d queued message(s) older than mqtt.max_backlog_age = %g s expired at "
+                            "the reconnection (not sent: stale live data; %d expired so far)", self.camera, n,
+                            self.max_backlog_age, self.expired)
+
+    def _expire(self, before: float) -> int:
+        """Take the messages handed to paho before monotonic ``before`` s out of its queue (paho's thread, in
+        on_connect: paho sends its queue right after this callback); returns how many. Uses paho 2.x's
+        ``_out_messages`` / ``_out_message_mutex`` (no public API removes a queued message;
+        tests/fuse/test_mqtt.py checks this against the installed paho)."""
+        out = getattr(self._client, "_out_messages", None)
+        lock = getattr(self._client, "_out_message_mutex", None)
+        if out is None or lock is None:
+            return 0
+        n = 0
+        with lock:
+            old = [mid for mid, t in self._queued_at.items() if t < before]
+            for mid in old:
+                del self._queued_at[mid]
+                if out.pop(mid, None) is not None:
+                    n += 1
+        self.expired += n
+        return n
 
     @property
     def connected(self) -> bool:
@@ -273,8 +314,8 @@ class EstimatePublisher:
 
     @property
     def undelivered(self) -> int:
-        """Messages handed to paho and not (yet) acknowledged by the broker."""
-        return max(0, self.sent - self.delivered)
+        """Messages handed to paho and not (yet) acknowledged by the broker, nor expired."""
+        return max(0, self.sent - self.delivered - self.expired)
 
     def wait_connected(self, timeout: float) -> bool:
         """Block up to ``timeout`` s for the first connection; True when connected."""
@@ -292,7 +333,7 @@ class EstimatePublisher:
             self.dropped += 1
             return
         try:
-            info = self._client.publish(self.topic, payload, qos=self.qos)
+            info = self._publish_timed(payload)
         except (OSError, ValueError, RuntimeError) as exc:  # paho raises ValueError on oversized topics etc.
             log.warning("publisher %s: publish failed (%s)", self.camera, exc)
             self.dropped += 1
@@ -302,6 +343,18 @@ class EstimatePublisher:
             return
         self.sent += 1
         self.bytes += len(payload)
+
+    def _publish_timed(self, payload: bytes) -> Any:
+        """paho's publish; with expiry on (QoS > 0), the message's hand-over time is recorded under paho's
+        message lock, so its PUBACK (handled under the same lock) cannot come before the record."""
+        if not (self.max_backlog_age > 0 and self.qos > 0):
+            return self._client.publish(self.topic, payload, qos=self.qos)
+        lock = getattr(self._client, "_out_message_mutex", None) or threading.RLock()
+        with lock:
+            info = self._client.publish(self.topic, payload, qos=self.qos)
+            if info.rc in (0, 4):
+                self._queued_at[info.mid] = time.monotonic()
+        return info
 
     def flush(self, timeout: float = 5.0) -> bool:
         """Wait until the broker has acknowledged every message handed to paho (True), reconnecting meanwhile
