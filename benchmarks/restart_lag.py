@@ -11,7 +11,7 @@ capture time, send time and arrival; the aggregator's positions.csv is tailed. P
 - per camera at the monitor: median (arrival - capture time) and (arrival - send time) in the same span, and how
   many messages older than ``--stale`` s arrived (the nodes' backlog).
 
-  python benchmarks/restart_lag.py [--restarts 3] [--down 8] [--every 30] [--cameras 3] [-o lag.json]
+  python benchmarks/restart_lag.py [--restarts 3] [--down 8] [--every 30] [--cameras 3] [--node-config Y] [-o J]
 """
 
 from __future__ import annotations
@@ -90,13 +90,13 @@ def run(args: argparse.Namespace, workdir: Path) -> dict:
     mon.start()
     names = ",".join(f"c{k + 1}" for k in range(args.cameras))
     agg = occpos(["aggregate", "--broker", broker.url, "--topic", "occpos/+/people", "-o", str(workdir / "agg"),
-                  "--session", "soak", "--fps", "10", "--cameras", names, "--quiet", *args.aggregate_args],
+                  "--session", "soak", "--fps", "10", "--cameras", names, "--quiet"],
                  "aggregate", "aggregate", logs)
     start_at = time.time() + args.startup
     total = args.warmup + args.restarts * args.every + args.every
     nodes = [occpos(["publish", "--camera", str(cams[k]), "--keypoints", str(kps[k]), "--broker", broker.url,
                      "--loop", "0", "--duration", f"{total:.1f}", "--no-keypoints", "--start-at", f"{start_at:.3f}",
-                     "--catch-up", *args.node_args], f"c{k + 1}", "node", logs) for k in range(args.cameras)]
+                     "--catch-up", *(["--config", str(args.node_config)] if args.node_config else [])], f"c{k + 1}", "node", logs) for k in range(args.cameras)]
     rows = RowMonitor(workdir / "agg" / "positions.csv", stop)
     rows.start()
     restarts = []
@@ -145,8 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--stale", type=float, default=2.0, help="s: a message older than this on arrival is stale")
     ap.add_argument("--workdir", type=Path)
     ap.add_argument("-o", "--output", type=Path)
-    ap.add_argument("--node-args", nargs="*", default=[], help="extra options of occpos publish")
-    ap.add_argument("--aggregate-args", nargs="*", default=[], help="extra options of occpos aggregate")
+    ap.add_argument("--node-config", type=Path, help="occpos config YAML of the nodes (e.g. mqtt.max_backlog_age)")
     args = ap.parse_args(argv)
     workdir = args.workdir or Path(tempfile.mkdtemp(prefix="occpos-lag-"))
     args.workdir = str(workdir)
