@@ -89,14 +89,16 @@ def run(args: argparse.Namespace, workdir: Path) -> dict:
     mon = MessageMonitor(broker.url, stop)
     mon.start()
     names = ",".join(f"c{k + 1}" for k in range(args.cameras))
+    node_cfg = ["--config", str(args.node_config)] if args.node_config else []
+    agg_cfg = ["--config", str(args.aggregate_config)] if args.aggregate_config else []
     agg = occpos(["aggregate", "--broker", broker.url, "--topic", "occpos/+/people", "-o", str(workdir / "agg"),
-                  "--session", "soak", "--fps", "10", "--cameras", names, "--quiet"],
+                  "--session", "soak", "--fps", "10", "--cameras", names, "--quiet", *agg_cfg],
                  "aggregate", "aggregate", logs)
     start_at = time.time() + args.startup
     total = args.warmup + args.restarts * args.every + args.every
     nodes = [occpos(["publish", "--camera", str(cams[k]), "--keypoints", str(kps[k]), "--broker", broker.url,
                      "--loop", "0", "--duration", f"{total:.1f}", "--no-keypoints", "--start-at", f"{start_at:.3f}",
-                     "--catch-up", *(["--config", str(args.node_config)] if args.node_config else [])], f"c{k + 1}", "node", logs) for k in range(args.cameras)]
+                     "--catch-up", *node_cfg], f"c{k + 1}", "node", logs) for k in range(args.cameras)]
     rows = RowMonitor(workdir / "agg" / "positions.csv", stop)
     rows.start()
     restarts = []
@@ -146,6 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workdir", type=Path)
     ap.add_argument("-o", "--output", type=Path)
     ap.add_argument("--node-config", type=Path, help="occpos config YAML of the nodes (e.g. mqtt.max_backlog_age)")
+    ap.add_argument("--aggregate-config", type=Path, help="occpos config YAML of the aggregator")
     args = ap.parse_args(argv)
     workdir = args.workdir or Path(tempfile.mkdtemp(prefix="occpos-lag-"))
     args.workdir = str(workdir)
