@@ -302,7 +302,9 @@ class MqttConfig:
     qos: int = p(1, "-", "MQTT quality of service (0, 1, 2)", ge=0, le=2)
     keepalive: float = p(10.0, "s", "MQTT keepalive", ge=0)
     reconnect_min: float = p(0.5, "s", "first reconnect delay; doubles up to reconnect_max", gt=0)
-    reconnect_max: float = p(10.0, "s", "longest reconnect delay", gt=0)
+    reconnect_max: float = p(2.0, "s", "longest reconnect delay (2 s: a broker back after an outage is reached "
+                             "within 2 s, measured 0.6-0.7 s recovery after a 9 s outage, benchmarks/restart_lag.py; "
+                             "the cost is one connection attempt per 2 s per client while it is down)", gt=0)
     max_message_bytes: int = p(1_000_000, "bytes", "larger messages are dropped and counted", ge=1)
     camera_timeout: float = p(2.0, "s", "a camera silent this long is reported as stale", gt=0)
     max_backlog_age: float = p(2.0, "s", "publisher: at each reconnection to the broker, QoS 1/2 messages held in "

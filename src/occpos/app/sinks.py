@@ -309,10 +309,12 @@ class PublishSink(SinkBase):
         self.publisher.close()
 
     def counts(self) -> dict:
-        """sent (handed to the client), delivered (acknowledged by the broker), undelivered (lost, after close)
-        and dropped (the client's queue was full)."""
+        """sent (handed to the client), delivered (acknowledged by the broker), undelivered (lost, after close),
+        dropped (the client's queue was full) and expired (older than mqtt.max_backlog_age at a reconnection:
+        stale live data, not sent)."""
         p = self.publisher
         summary = getattr(self.latency, "summary_ms", None)
         lat = summary() if callable(summary) else None
         return {"url": self.url, "sent": p.sent, "delivered": p.delivered, "undelivered": p.undelivered,
-                "dropped": p.dropped, "latency_ms": lat, "latency_to": "handed to the MQTT client"}
+                "dropped": p.dropped, "expired": p.expired, "latency_ms": lat,
+                "latency_to": "handed to the MQTT client"}

@@ -255,7 +255,8 @@ def publish(
                  wait_connected=connect_timeout, time_base=(start_at or time.time()) if live_clock else None,
                  passes=loop, duration=duration, catch_up=catch_up)
     typer.echo(f"published {r['sent']} messages ({r['bytes']} bytes) for camera {r['camera']}: "
-               f"{r['delivered']} delivered, {r['undelivered']} undelivered, {r['dropped']} dropped")
+               f"{r['delivered']} delivered, {r['undelivered']} undelivered, {r['dropped']} dropped, "
+               f"{r.get('expired', 0)} expired (older than mqtt.max_backlog_age at a reconnection)")
     lost = r["undelivered"] + r["dropped"]
     if lost:
         raise SourceError(f"broker {broker}: {lost} of {r['sent'] + r['dropped']} messages not delivered")
