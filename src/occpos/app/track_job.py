@@ -413,8 +413,7 @@ def _live_consumers(r: Resolved, inputs: Inputs, outdir: Path, stack: contextlib
     if r.job.web is not None:  # last: it shows what the consumers before it decided on the same frame
         from occpos.app.web.launch import open_console
 
-        zones = next((c for c in consumers if hasattr(c, "zone_file")), None)
-        console = open_console(r.job.web, r.cfg.web, [inputs.camera], zones=zones,
+        console = open_console(r.job.web, r.cfg.web, [inputs.camera], zones=inputs.zones,
                                broker=r.job.publish or "none")
         stack.callback(console.close)
         consumers.append(console)

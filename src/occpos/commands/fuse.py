@@ -172,7 +172,7 @@ def aggregate(
         if web is not None:  # last of the live consumers: it shows what those before it decided on the same window
             from occpos.app.web.launch import open_console
 
-            zone_live = next((c for c in live if hasattr(c, "zone_file")), None)
+            zone_live = live[0] if live else None  # _aggregate_zones: the zone consumer or nothing
             live.append(open_console(web, cfg.web, list(cams.values()), zones=zone_live, broker=broker))
         s = run_aggregator(broker, topic, output, cfg, publish=publish, username=username, password=password,
                            tls_ca=_path(tls_ca), tls_cert=_path(tls_cert), tls_key=_path(tls_key), fps=fps,
